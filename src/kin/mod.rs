@@ -1,0 +1,155 @@
+//! Forward kinematics, closed-form leg inverse kinematics, stance IK and the centre
+//! of mass, on the immutable [`RobotModel`]. Pure nalgebra, no physics.
+
+use crate::model::{LinkId, RobotModel};
+use nalgebra::{Isometry3, Point3, Vector3};
+
+/// World poses of every link for a base pose and a joint vector (`q[j]` for joint `j`, rad).
+pub fn forward(model: &RobotModel, base: &Isometry3<f64>, q: &[f64]) -> Vec<Isometry3<f64>> {
+    let mut poses = vec![Isometry3::identity(); model.links.len()];
+    poses[model.root] = *base;
+    for (ji, j) in model.joints.iter().enumerate() {
+        poses[j.child] = poses[j.parent] * j.transform(q[ji]);
+    }
+    poses
+}
+
+/// Centre of mass in the world (m).
+pub fn center_of_mass(model: &RobotModel, poses: &[Isometry3<f64>]) -> Vector3<f64> {
+    let mut acc = Vector3::zeros();
+    for (l, p) in model.links.iter().zip(poses) {
+        acc += l.mass * (p * Point3::from(l.com)).coords;
+    }
+    acc / model.total_mass()
+}
+
+/// World position of a cup's face centre and its outward axis (+x of the cup link).
+pub fn cup_face(
+    model: &RobotModel,
+    poses: &[Isometry3<f64>],
+    cup_link: LinkId,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let p = poses[cup_link];
+    let axis = p.rotation * Vector3::x();
+    (
+        (p * Point3::new(model.cup_geom.face_offset, 0.0, 0.0)).coords,
+        axis,
+    )
+}
+
+/// One solution of the leg IK: hip yaw, hip pitch, knee (rad).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LegSolution {
+    pub q: [f64; 3],
+    /// All three inside their joint limits.
+    pub within_limits: bool,
+}
+
+/// Why a leg cannot reach a target.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum IkFailure {
+    /// The ankle target is farther than thigh + shank from the hip pitch axis, or closer
+    /// than their difference (m is the planar distance).
+    OutOfReach { distance: f64 },
+    /// Solutions exist but every one violates a joint limit.
+    JointLimits,
+}
+
+/// All closed-form solutions that put the ankle centre of limb `limb` at `target`
+/// (in the base frame): two yaw branches times two knee branches.
+pub fn leg_ik_all(
+    model: &RobotModel,
+    limb: usize,
+    target: &Vector3<f64>,
+) -> Result<Vec<LegSolution>, IkFailure> {
+    let g = model.limbs[limb].geom;
+    let local = g
+        .hip
+        .inverse_transform_vector(&(target - g.hip.translation.vector));
+    let yaw0 = local.y.atan2(local.x);
+    let rh = (local.x * local.x + local.y * local.y).sqrt();
+    let mut out = Vec::with_capacity(4);
+    let mut nearest = f64::INFINITY;
+    for (yaw, r) in [(yaw0, rh), (wrap(yaw0 + std::f64::consts::PI), -rh)] {
+        let u = r - g.coxa;
+        let w = local.z;
+        let d2 = u * u + w * w;
+        let cos_b = (d2 - g.thigh * g.thigh - g.shank * g.shank) / (2.0 * g.thigh * g.shank);
+        if !(-1.0..=1.0).contains(&cos_b) {
+            nearest = nearest.min(d2.sqrt());
+            continue;
+        }
+        let b0 = cos_b.acos();
+        for b in [-b0, b0] {
+            let a = w.atan2(u) - (g.shank * b.sin()).atan2(g.thigh + g.shank * b.cos());
+            let q = [yaw, a * g.pitch_sign, b * g.knee_sign];
+            let within = model.limbs[limb].worm.iter().zip(q).all(|(&j, v)| {
+                let jt = &model.joints[j];
+                v >= jt.lower - 1e-12 && v <= jt.upper + 1e-12
+            });
+            out.push(LegSolution {
+                q,
+                within_limits: within,
+            });
+        }
+    }
+    if out.is_empty() {
+        return Err(IkFailure::OutOfReach { distance: nearest });
+    }
+    Ok(out)
+}
+
+/// The solution inside the joint limits nearest to `reference` (rad).
+pub fn leg_ik(
+    model: &RobotModel,
+    limb: usize,
+    target: &Vector3<f64>,
+    reference: &[f64; 3],
+) -> Result<[f64; 3], IkFailure> {
+    let sols = leg_ik_all(model, limb, target)?;
+    sols.iter()
+        .filter(|s| s.within_limits)
+        .min_by(|a, b| dist3(&a.q, reference).total_cmp(&dist3(&b.q, reference)))
+        .map(|s| s.q)
+        .ok_or(IkFailure::JointLimits)
+}
+
+/// Ankle centre in the world for a cup held flush on a surface: the face point plus
+/// the face offset along the surface normal.
+pub fn ankle_over_face(
+    model: &RobotModel,
+    face: &Vector3<f64>,
+    normal: &Vector3<f64>,
+) -> Vector3<f64> {
+    face + normal * model.cup_geom.face_offset
+}
+
+/// Stance IK: the worm joint angles of `limb` that keep its cup, flush at `face` on a
+/// surface with outward `normal` (world), while the body is at `base` (world).
+pub fn stance_ik(
+    model: &RobotModel,
+    limb: usize,
+    base: &Isometry3<f64>,
+    face: &Vector3<f64>,
+    normal: &Vector3<f64>,
+    reference: &[f64; 3],
+) -> Result<[f64; 3], IkFailure> {
+    let ankle_w = ankle_over_face(model, face, normal);
+    let target = base.inverse_transform_point(&Point3::from(ankle_w)).coords;
+    leg_ik(model, limb, &target, reference)
+}
+
+fn dist3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    (0..3).map(|i| (a[i] - b[i]).powi(2)).sum()
+}
+
+fn wrap(a: f64) -> f64 {
+    let two_pi = 2.0 * std::f64::consts::PI;
+    let mut x = a % two_pi;
+    if x > std::f64::consts::PI {
+        x -= two_pi;
+    } else if x < -std::f64::consts::PI {
+        x += two_pi;
+    }
+    x
+}

@@ -1,0 +1,16 @@
+//! trilimb: a physics-simulated test bench for a three-limb wall-climbing robot.
+//!
+//! Data flows one way: [`model`] and [`scenario`] are loaded and immutable; [`kin`]
+//! computes on the model; [`sim`] is the rapier world; [`plan`] produces commands
+//! from observations; [`runner`] carries commands and observations across, one tick at
+//! a time; [`verdict`] judges the run.
+
+pub mod cli;
+pub mod error;
+pub mod kin;
+pub mod model;
+pub mod plan;
+pub mod runner;
+pub mod scenario;
+pub mod sim;
+pub mod verdict;

@@ -1,0 +1,243 @@
+//! One run: schedule → physics step → perception → planner → motor targets and cup
+//! commands, with a fixed physics step and a lower control rate; then the verdict.
+
+use crate::model::{JointDrive, RobotModel};
+use crate::plan::{
+    script::ScriptPlanner, Command, CupCommand, CupView, Observation, PerceivedObstacle, Planner,
+};
+use crate::scenario::Scenario;
+use crate::sim::{CupState, Event, EventKind, Sim};
+use crate::verdict::{judge, Metrics, Status, Verdict};
+use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// How to run.
+#[derive(Clone, Default)]
+pub struct RunOptions {
+    /// Overrides the scenario's seed.
+    pub seed: Option<u64>,
+    /// Print progress to stderr.
+    pub progress: bool,
+    /// Set from outside (e.g. a signal handler) to stop the run early.
+    pub stop: Option<Arc<AtomicBool>>,
+}
+
+/// What a run produced.
+pub struct RunResult {
+    pub verdict: Verdict,
+    pub metrics: Metrics,
+    pub events: Vec<Event>,
+    /// Joint angles at every control tick (rad), model joint order.
+    pub trajectory: Vec<Vec<f64>>,
+    pub seed: u64,
+    pub steps: u64,
+    /// s of wall-clock time
+    pub wall_time: f64,
+}
+
+/// The planner a scenario names.
+pub fn make_planner(sc: &Scenario) -> Box<dyn Planner> {
+    // Validation admits only the planners listed here.
+    Box::new(ScriptPlanner::new(sc.task.step.clone()))
+}
+
+/// Runs a loaded scenario on a loaded model.
+pub fn run(model: &RobotModel, sc: &Scenario, opts: &RunOptions) -> RunResult {
+    let wall = std::time::Instant::now();
+    let seed = opts.seed.unwrap_or(sc.seed);
+    // The one RNG of the run; the scripted planner draws nothing from it, later planners do.
+    let _rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut sim = Sim::new(model, sc);
+    let mut planner = make_planner(sc);
+    let control_every = (1.0 / (sc.sim.dt * sc.sim.control_rate)).round() as u64;
+    let total_steps = (sc.duration / sc.sim.dt).round() as u64;
+    let up = -Vector3::from(sc.world.gravity).normalize();
+    let start_anchor: Vec<Option<Vector3<f64>>> = sim.cups.iter().map(|c| c.attached_at).collect();
+
+    let mut metrics = Metrics::default();
+    let mut events: Vec<Event> = Vec::new();
+    let mut trajectory = Vec::new();
+    let mut perceived: Vec<PerceivedObstacle> = Vec::new();
+    let mut q = vec![0.0; model.joints.len()];
+    let mut stopped = None;
+    let mut last_progress = 0u64;
+
+    for step in 0..total_steps {
+        if step % control_every == 0 {
+            if let Some(flag) = &opts.stop {
+                if flag.load(Ordering::Relaxed) {
+                    stopped = Some(Status::Interrupted);
+                    break;
+                }
+            }
+            sim.update_cups(model);
+            let t = sim.time();
+            for (j, qj) in q.iter_mut().enumerate() {
+                *qj = sim.joint(model, j).q;
+            }
+            // Perception: an obstacle is known `latency` s after it appeared.
+            for o in &sim.obstacles {
+                if let (Some(at), Some(_)) = (o.spawned_at, o.body) {
+                    if t + 1e-9 >= at + sc.perception.latency
+                        && !perceived.iter().any(|p| p.name == o.spec.name)
+                    {
+                        perceived.push(PerceivedObstacle {
+                            name: o.spec.name.clone(),
+                            pose: o.pose_at(t),
+                        });
+                    }
+                }
+            }
+            perceived.retain(|p| {
+                sim.obstacles
+                    .iter()
+                    .any(|o| o.spec.name == p.name && o.body.is_some())
+            });
+            let cups: Vec<CupView> = sim
+                .cups
+                .iter()
+                .enumerate()
+                .map(|(li, c)| {
+                    let (face, _) = sim.cup_face(model, li);
+                    let normal = match c.state {
+                        CupState::Attached { surface, .. } => Some(sim.surfaces[surface].normal),
+                        _ => None,
+                    };
+                    let ankle = sim.link_pose(model.limbs[li].cup_link).translation.vector;
+                    CupView {
+                        state: c.state.name(),
+                        face,
+                        ankle,
+                        anchor: c.attached_at,
+                        normal,
+                    }
+                })
+                .collect();
+            let base = sim.base_pose(model);
+            let obs = Observation {
+                time: t,
+                base,
+                q: &q,
+                cups: &cups,
+                obstacles: &perceived,
+                up,
+            };
+            let cmd: Command = planner.tick(model, &obs);
+            if let Some(pb) = cmd.planned_base {
+                let d = (base.translation.vector - pb.translation.vector).norm();
+                metrics.max_body_drift = metrics.max_body_drift.max(d);
+            }
+            for (j, jt) in model.joints.iter().enumerate() {
+                if jt.drive == JointDrive::Worm {
+                    let e = (q[j] - sim.servos[j].setpoint).abs();
+                    if e > metrics.max_tracking_error {
+                        metrics.max_tracking_error = e;
+                        metrics.worst_joint = jt.name.clone();
+                    }
+                }
+            }
+            sim.command_worms(model, &cmd.worm_targets);
+            for c in &cmd.cups {
+                match *c {
+                    CupCommand::Arm(l) => sim.arm_cup(l),
+                    CupCommand::Release(l) => sim.release_cup(model, l),
+                }
+            }
+            if let Some(p) = &cmd.phase {
+                let e = Event {
+                    time: t,
+                    kind: EventKind::Phase { label: p.clone() },
+                };
+                if opts.progress {
+                    eprintln!("[{t:7.3} s] {}", e.kind);
+                }
+                events.push(e);
+            }
+            metrics.task_complete = cmd.done;
+            if cmd.failed.is_some() && metrics.task_failure.is_none() {
+                metrics.task_failure = cmd.failed.clone();
+            }
+            trajectory.push(q.clone());
+            if opts.progress && step - last_progress >= (1.0 / sc.sim.dt) as u64 {
+                last_progress = step;
+                eprintln!(
+                    "[{t:7.3} s] {:5.1}% simulated",
+                    100.0 * step as f64 / total_steps as f64
+                );
+            }
+        }
+        sim.step(model);
+        for e in sim.events.drain(..) {
+            if opts.progress {
+                eprintln!("[{:7.3} s] {}", e.time, e.kind);
+            }
+            events.push(e);
+        }
+        if sim.diverged.is_some() {
+            break;
+        }
+    }
+
+    metrics.sim_time = sim.time();
+    for e in &events {
+        if let EventKind::CupLost {
+            limb, kind, load, ..
+        } = &e.kind
+        {
+            metrics
+                .cups_lost
+                .push((limb.clone(), kind.name().to_string(), *load, e.time));
+        }
+        if let EventKind::WormStalled { joint, .. } = &e.kind {
+            metrics.stalls.push(format!("{joint} at {:.3} s", e.time));
+        }
+    }
+    for c in sc.criteria.cup_at.iter().flatten() {
+        let li = model.limb_id(&c.limb).unwrap_or(0);
+        let err = match (
+            sim.cups[li].state,
+            sim.cups[li].attached_at,
+            start_anchor[li],
+        ) {
+            (CupState::Attached { .. }, Some(now), Some(start)) => {
+                (now - (start + Vector3::from(c.offset))).norm()
+            }
+            _ => f64::NAN,
+        };
+        metrics.cup_at_error.push((c.limb.clone(), err));
+    }
+    let end = sim.time();
+    for o in &sim.obstacles {
+        let check = |scheduled: f64, actual: Option<f64>, m: &mut Metrics| {
+            if scheduled < end - sc.sim.dt {
+                match actual {
+                    Some(a) => m.schedule_error = m.schedule_error.max((a - scheduled).abs()),
+                    None => m.schedule_missed += 1,
+                }
+            }
+        };
+        check(o.spec.spawn, o.spawned_at, &mut metrics);
+        if let Some(d) = o.spec.despawn {
+            check(d, o.despawned_at, &mut metrics);
+        }
+    }
+    let verdict = judge(
+        &sc.criteria,
+        &metrics,
+        sc.sim.dt,
+        sim.diverged.as_deref(),
+        stopped,
+    );
+    RunResult {
+        verdict,
+        metrics,
+        events,
+        trajectory,
+        seed,
+        steps: sim.steps,
+        wall_time: wall.elapsed().as_secs_f64(),
+    }
+}

@@ -1,0 +1,763 @@
+//! Scenario files (`worlds/*.toml`): the world, the robot's start, the task, the
+//! obstacle schedule and the pass/fail criteria. Parsed strictly, validated, then
+//! immutable.
+
+use crate::error::{read_text, BadInput, Result};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Largest scenario file accepted (bytes).
+pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScenarioFile {
+    name: String,
+    #[serde(default)]
+    description: String,
+    #[serde(default)]
+    seed: u64,
+    /// s of simulated time
+    duration: f64,
+    #[serde(default)]
+    world: WorldSpec,
+    robot: RobotSpec,
+    #[serde(default)]
+    sim: SimSpec,
+    #[serde(default)]
+    perception: PerceptionSpec,
+    task: TaskSpec,
+    #[serde(default)]
+    obstacle: Vec<ObstacleSpec>,
+    criteria: Option<Criteria>,
+}
+
+/// Surfaces and gravity.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldSpec {
+    /// m/s², world frame
+    #[serde(default = "default_gravity")]
+    pub gravity: [f64; 3],
+    #[serde(default = "default_friction")]
+    pub floor_friction: f64,
+    #[serde(default)]
+    pub wall: Option<WallSpec>,
+}
+
+impl Default for WorldSpec {
+    fn default() -> Self {
+        WorldSpec {
+            gravity: default_gravity(),
+            floor_friction: default_friction(),
+            wall: None,
+        }
+    }
+}
+
+/// A vertical steel wall, the plane x = `x` facing −x.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallSpec {
+    /// m
+    #[serde(default = "default_wall_x")]
+    pub x: f64,
+    /// m
+    #[serde(default = "default_wall_height")]
+    pub height: f64,
+    /// m, along y
+    #[serde(default = "default_wall_width")]
+    pub width: f64,
+    #[serde(default = "default_friction")]
+    pub friction: f64,
+}
+
+/// The robot's model files and start.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSpec {
+    /// Sidecar file of the model, relative to the scenario file.
+    pub model: String,
+    /// m, the body's start position on the floor
+    #[serde(default)]
+    pub base_xy: [f64; 2],
+    #[serde(default)]
+    pub base_yaw_deg: f64,
+    /// Start stance of every leg (deg): hip pitch and knee; hip yaw is 0.
+    #[serde(default = "default_stance_pitch")]
+    pub stance_hip_pitch_deg: f64,
+    #[serde(default = "default_stance_knee")]
+    pub stance_knee_deg: f64,
+    /// Limbs whose cups hold at t = 0 (default: all).
+    #[serde(default)]
+    pub attached: Option<Vec<String>>,
+}
+
+/// How the physics runs.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimSpec {
+    /// s, physics step
+    #[serde(default = "default_dt")]
+    pub dt: f64,
+    /// Hz, controller and planner rate
+    #[serde(default = "default_control_rate")]
+    pub control_rate: f64,
+    #[serde(default = "default_iterations")]
+    pub solver_iterations: usize,
+    #[serde(default)]
+    pub articulation: Articulation,
+}
+
+impl Default for SimSpec {
+    fn default() -> Self {
+        SimSpec {
+            dt: default_dt(),
+            control_rate: default_control_rate(),
+            solver_iterations: default_iterations(),
+            articulation: Articulation::default(),
+        }
+    }
+}
+
+/// How the robot's joints are simulated (see README, "Articulation").
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Articulation {
+    /// One reduced-coordinate multibody: body, legs and ankles.
+    #[default]
+    Multibody,
+    /// Every link its own rigid body, joined by impulse joints.
+    Impulse,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerceptionSpec {
+    /// s between an obstacle appearing and the planner learning of it
+    #[serde(default = "default_latency")]
+    pub latency: f64,
+}
+
+impl Default for PerceptionSpec {
+    fn default() -> Self {
+        PerceptionSpec {
+            latency: default_latency(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskSpec {
+    /// `script`: the steps below, run in order.
+    #[serde(default = "default_planner")]
+    pub planner: String,
+    #[serde(default)]
+    pub step: Vec<Step>,
+}
+
+/// One step of a scripted task.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Step {
+    /// Hold the current pose.
+    Hold { duration: f64 },
+    /// Move the body by `by` (m, world), or toward the line through the cups other than
+    /// `unload`'s until the centre of mass is `margin` m from it (SPEC section 2, balance;
+    /// the peel moment the two cups then share is about weight × margin), or to the
+    /// centroid of the cups (`center = true`). Height and orientation are kept.
+    ShiftBody {
+        duration: f64,
+        #[serde(default)]
+        by: Option<[f64; 3]>,
+        #[serde(default)]
+        unload: Option<String>,
+        #[serde(default)]
+        center: bool,
+        /// m from the line, on the unloaded cup's side, where the centre of mass is put
+        #[serde(default)]
+        margin: f64,
+    },
+    /// Switch a cup's vacuum off.
+    Release { limb: String },
+    /// Lift a free cup by `lift` along the surface normal, carry it by `by` (m, world) and
+    /// lower it onto the surface.
+    Swing {
+        limb: String,
+        by: [f64; 3],
+        #[serde(default = "default_lift")]
+        lift: f64,
+        duration: f64,
+    },
+    /// Switch a cup's vacuum on and press it on the surface until it grips.
+    Attach { limb: String, timeout: f64 },
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ObstacleShape {
+    Sphere,
+    Box,
+    Capsule,
+}
+
+/// One scheduled sudden obstacle.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleSpec {
+    pub name: String,
+    pub shape: ObstacleShape,
+    /// m (sphere, capsule)
+    #[serde(default)]
+    pub radius: Option<f64>,
+    /// m, full size (box)
+    #[serde(default)]
+    pub size: Option<[f64; 3]>,
+    /// m, length of the capsule's cylinder part (along its z)
+    #[serde(default)]
+    pub length: Option<f64>,
+    /// s
+    pub spawn: f64,
+    /// s
+    #[serde(default)]
+    pub despawn: Option<f64>,
+    /// m, world position at spawn
+    pub xyz: [f64; 3],
+    #[serde(default)]
+    pub rpy_deg: [f64; 3],
+    /// Waypoints of a moving obstacle, times relative to the spawn (s). Empty: static.
+    #[serde(default)]
+    pub path: Vec<Waypoint>,
+    #[serde(default = "default_friction")]
+    pub friction: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Waypoint {
+    pub t: f64,
+    pub xyz: [f64; 3],
+}
+
+/// Where a cup must end up: `limb`'s cup within `tolerance` of its start plus `offset`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CupAt {
+    pub limb: String,
+    pub offset: [f64; 3],
+    pub tolerance: f64,
+}
+
+/// Pass/fail criteria. Every one given is judged; a run passes when all hold.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Criteria {
+    /// m, largest distance of the body from its planned position
+    pub max_body_drift: Option<f64>,
+    /// deg, largest error of a worm joint from its servo setpoint
+    pub max_tracking_error_deg: Option<f64>,
+    /// These cups must never let go.
+    pub cups_held: Option<Vec<String>>,
+    /// No cup may let go.
+    pub no_cup_lost: Option<bool>,
+    /// At least one cup must let go (a scenario built to overload or peel a cup).
+    pub expect_cup_lost: Option<bool>,
+    pub cup_at: Option<Vec<CupAt>>,
+    /// The scripted task must finish within the duration.
+    pub task_complete: Option<bool>,
+    /// Every obstacle spawns and vanishes within one physics step of its schedule.
+    pub obstacles_on_schedule: Option<bool>,
+    /// No worm joint stalls.
+    pub no_stall: Option<bool>,
+}
+
+impl Criteria {
+    fn count(&self) -> usize {
+        [
+            self.max_body_drift.is_some(),
+            self.max_tracking_error_deg.is_some(),
+            self.cups_held.is_some(),
+            self.no_cup_lost.is_some(),
+            self.expect_cup_lost.is_some(),
+            self.cup_at.is_some(),
+            self.task_complete.is_some(),
+            self.obstacles_on_schedule.is_some(),
+            self.no_stall.is_some(),
+        ]
+        .iter()
+        .filter(|b| **b)
+        .count()
+    }
+}
+
+/// A loaded, validated scenario.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub path: PathBuf,
+    pub text: String,
+    pub name: String,
+    pub description: String,
+    pub seed: u64,
+    pub duration: f64,
+    pub world: WorldSpec,
+    pub robot: RobotSpec,
+    /// The model sidecar path, resolved against the scenario's folder.
+    pub model_path: PathBuf,
+    pub sim: SimSpec,
+    pub perception: PerceptionSpec,
+    pub task: TaskSpec,
+    pub obstacles: Vec<ObstacleSpec>,
+    pub criteria: Criteria,
+}
+
+impl Scenario {
+    pub fn load(path: &Path) -> Result<Scenario> {
+        let text = read_text(path, MAX_SCENARIO_BYTES)?;
+        Scenario::parse(path, text)
+    }
+
+    /// Parses and validates `text` as if read from `path`.
+    pub fn parse(path: &Path, text: String) -> Result<Scenario> {
+        let f: ScenarioFile = toml::from_str(&text).map_err(|e| toml_error(path, &text, &e))?;
+        let v = Validator { path, text: &text };
+        v.check(&f)?;
+        let model_path = path.parent().unwrap_or(Path::new(".")).join(&f.robot.model);
+        Ok(Scenario {
+            path: path.to_path_buf(),
+            name: f.name,
+            description: f.description,
+            seed: f.seed,
+            duration: f.duration,
+            world: f.world,
+            robot: f.robot,
+            model_path,
+            sim: f.sim,
+            perception: f.perception,
+            task: f.task,
+            obstacles: f.obstacle,
+            criteria: f.criteria.unwrap_or_default(),
+            text,
+        })
+    }
+
+    /// Limbs attached at the start (names).
+    pub fn attached(&self) -> Vec<String> {
+        self.robot
+            .attached
+            .clone()
+            .unwrap_or_else(|| vec!["a".into(), "b".into(), "c".into()])
+    }
+}
+
+/// Turns a TOML syntax or type error into bad input naming the line and key.
+pub fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> crate::error::Error {
+    let line = e.span().map(|s| line_of(text, s.start));
+    let loc = match line {
+        Some(l) => format!("line {l}"),
+        None => String::new(),
+    };
+    BadInput::new(path, loc, e.message().trim().to_string()).into()
+}
+
+fn line_of(text: &str, byte: usize) -> usize {
+    text[..byte.min(text.len())]
+        .bytes()
+        .filter(|b| *b == b'\n')
+        .count()
+        + 1
+}
+
+struct Validator<'a> {
+    path: &'a Path,
+    text: &'a str,
+}
+
+impl Validator<'_> {
+    /// Bad input at `key`, with the line of the key when it can be found.
+    fn bad(&self, key: &str, problem: impl Into<String>) -> crate::error::Error {
+        let loc = match locate(self.text, key) {
+            Some(l) => format!("line {l}: {key}"),
+            None => key.to_string(),
+        };
+        BadInput::new(self.path, loc, problem).into()
+    }
+
+    fn finite(&self, key: &str, v: f64) -> Result<()> {
+        if !v.is_finite() {
+            return Err(self.bad(key, format!("must be a finite number, got {v}")));
+        }
+        Ok(())
+    }
+
+    fn positive(&self, key: &str, v: f64) -> Result<()> {
+        self.finite(key, v)?;
+        if v <= 0.0 {
+            return Err(self.bad(key, format!("must be > 0, got {v}")));
+        }
+        Ok(())
+    }
+
+    fn non_negative(&self, key: &str, v: f64) -> Result<()> {
+        self.finite(key, v)?;
+        if v < 0.0 {
+            return Err(self.bad(key, format!("must be >= 0, got {v}")));
+        }
+        Ok(())
+    }
+
+    fn limb(&self, key: &str, name: &str) -> Result<()> {
+        if !["a", "b", "c"].contains(&name) {
+            return Err(self.bad(key, format!("'{name}' is not a limb (a, b or c)")));
+        }
+        Ok(())
+    }
+
+    fn check(&self, f: &ScenarioFile) -> Result<()> {
+        if f.name.trim().is_empty() {
+            return Err(self.bad("name", "must not be empty"));
+        }
+        if !f
+            .name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return Err(self.bad(
+                "name",
+                "may hold only letters, digits, '_' and '-' (it names the log file)",
+            ));
+        }
+        self.positive("duration", f.duration)?;
+        for (i, g) in f.world.gravity.iter().enumerate() {
+            self.finite(&format!("world.gravity[{i}]"), *g)?;
+        }
+        self.non_negative("world.floor_friction", f.world.floor_friction)?;
+        if let Some(w) = &f.world.wall {
+            self.positive("world.wall.x", w.x)?;
+            self.positive("world.wall.height", w.height)?;
+            self.positive("world.wall.width", w.width)?;
+            self.non_negative("world.wall.friction", w.friction)?;
+        }
+        for (i, v) in f.robot.base_xy.iter().enumerate() {
+            self.finite(&format!("robot.base_xy[{i}]"), *v)?;
+        }
+        self.finite("robot.base_yaw_deg", f.robot.base_yaw_deg)?;
+        self.finite("robot.stance_hip_pitch_deg", f.robot.stance_hip_pitch_deg)?;
+        self.finite("robot.stance_knee_deg", f.robot.stance_knee_deg)?;
+        if let Some(a) = &f.robot.attached {
+            for (i, l) in a.iter().enumerate() {
+                self.limb(&format!("robot.attached[{i}]"), l)?;
+            }
+            if a.len() < 2 {
+                return Err(self.bad("robot.attached", "at least two cups must hold at the start"));
+            }
+        }
+        self.positive("sim.dt", f.sim.dt)?;
+        if f.sim.dt > 0.01 {
+            return Err(self.bad(
+                "sim.dt",
+                format!(
+                    "{} s is too coarse for this robot (at most 0.01 s)",
+                    f.sim.dt
+                ),
+            ));
+        }
+        self.positive("sim.control_rate", f.sim.control_rate)?;
+        let ratio = 1.0 / (f.sim.dt * f.sim.control_rate);
+        if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-6 {
+            return Err(self.bad("sim.control_rate", format!("the control period must be a whole number of physics steps (dt {} s, rate {} Hz)", f.sim.dt, f.sim.control_rate)));
+        }
+        if f.sim.solver_iterations == 0 || f.sim.solver_iterations > 64 {
+            return Err(self.bad(
+                "sim.solver_iterations",
+                format!("must be 1..=64, got {}", f.sim.solver_iterations),
+            ));
+        }
+        self.non_negative("perception.latency", f.perception.latency)?;
+        if f.task.planner != "script" {
+            return Err(self.bad(
+                "task.planner",
+                format!("unknown planner '{}' (available: script)", f.task.planner),
+            ));
+        }
+        if f.task.step.is_empty() {
+            return Err(self.bad("task", "has no step"));
+        }
+        for (i, s) in f.task.step.iter().enumerate() {
+            let k = format!("task.step[{i}]");
+            match s {
+                Step::Hold { duration } => self.positive(&format!("{k}.duration"), *duration)?,
+                Step::ShiftBody {
+                    duration,
+                    by,
+                    unload,
+                    center,
+                    margin,
+                } => {
+                    self.positive(&format!("{k}.duration"), *duration)?;
+                    self.finite(&format!("{k}.margin"), *margin)?;
+                    let n = by.is_some() as u8 + unload.is_some() as u8 + *center as u8;
+                    if n != 1 {
+                        return Err(self.bad(
+                            &k,
+                            "shift_body needs exactly one of `by`, `unload` or `center = true`",
+                        ));
+                    }
+                    if let Some(b) = by {
+                        for (j, v) in b.iter().enumerate() {
+                            self.finite(&format!("{k}.by[{j}]"), *v)?;
+                        }
+                    }
+                    if let Some(l) = unload {
+                        self.limb(&format!("{k}.unload"), l)?;
+                    }
+                }
+                Step::Release { limb } => self.limb(&format!("{k}.limb"), limb)?,
+                Step::Swing {
+                    limb,
+                    by,
+                    lift,
+                    duration,
+                } => {
+                    self.limb(&format!("{k}.limb"), limb)?;
+                    self.positive(&format!("{k}.duration"), *duration)?;
+                    self.positive(&format!("{k}.lift"), *lift)?;
+                    for (j, v) in by.iter().enumerate() {
+                        self.finite(&format!("{k}.by[{j}]"), *v)?;
+                    }
+                }
+                Step::Attach { limb, timeout } => {
+                    self.limb(&format!("{k}.limb"), limb)?;
+                    self.positive(&format!("{k}.timeout"), *timeout)?;
+                }
+            }
+        }
+        let mut last_spawn = f64::NEG_INFINITY;
+        let mut names = std::collections::HashSet::new();
+        for (i, o) in f.obstacle.iter().enumerate() {
+            let k = format!("obstacle[{i}]");
+            if o.name.is_empty() || !names.insert(o.name.as_str()) {
+                return Err(self.bad(
+                    &format!("{k}.name"),
+                    format!("'{}' is empty or used twice", o.name),
+                ));
+            }
+            self.non_negative(&format!("{k}.spawn"), o.spawn)?;
+            if o.spawn < last_spawn {
+                return Err(self.bad(&format!("{k}.spawn"), format!("{} s is earlier than the obstacle before it ({last_spawn} s): the schedule must be in time order", o.spawn)));
+            }
+            last_spawn = o.spawn;
+            if o.spawn > f.duration {
+                return Err(self.bad(
+                    &format!("{k}.spawn"),
+                    format!(
+                        "{} s is after the end of the run ({} s)",
+                        o.spawn, f.duration
+                    ),
+                ));
+            }
+            if let Some(d) = o.despawn {
+                self.finite(&format!("{k}.despawn"), d)?;
+                if d <= o.spawn {
+                    return Err(self.bad(
+                        &format!("{k}.despawn"),
+                        format!("{d} s is not after the spawn time {} s", o.spawn),
+                    ));
+                }
+            }
+            match o.shape {
+                ObstacleShape::Sphere => {
+                    let r = o.radius.ok_or_else(|| {
+                        self.bad(&format!("{k}.radius"), "a sphere needs `radius`")
+                    })?;
+                    self.positive(&format!("{k}.radius"), r)?;
+                }
+                ObstacleShape::Capsule => {
+                    let r = o.radius.ok_or_else(|| {
+                        self.bad(&format!("{k}.radius"), "a capsule needs `radius`")
+                    })?;
+                    self.positive(&format!("{k}.radius"), r)?;
+                    let l = o.length.ok_or_else(|| {
+                        self.bad(&format!("{k}.length"), "a capsule needs `length`")
+                    })?;
+                    self.positive(&format!("{k}.length"), l)?;
+                }
+                ObstacleShape::Box => {
+                    let s = o
+                        .size
+                        .ok_or_else(|| self.bad(&format!("{k}.size"), "a box needs `size`"))?;
+                    for (j, v) in s.iter().enumerate() {
+                        self.positive(&format!("{k}.size[{j}]"), *v)?;
+                    }
+                }
+            }
+            for (j, v) in o.xyz.iter().enumerate() {
+                self.finite(&format!("{k}.xyz[{j}]"), *v)?;
+            }
+            for (j, v) in o.rpy_deg.iter().enumerate() {
+                self.finite(&format!("{k}.rpy_deg[{j}]"), *v)?;
+            }
+            self.non_negative(&format!("{k}.friction"), o.friction)?;
+            let mut last_t = f64::NEG_INFINITY;
+            for (j, w) in o.path.iter().enumerate() {
+                let wk = format!("{k}.path[{j}].t");
+                self.non_negative(&wk, w.t)?;
+                if w.t <= last_t {
+                    return Err(self.bad(
+                        &wk,
+                        format!("{} s is not after the waypoint before it ({last_t} s)", w.t),
+                    ));
+                }
+                last_t = w.t;
+                for (m, v) in w.xyz.iter().enumerate() {
+                    self.finite(&format!("{k}.path[{j}].xyz[{m}]"), *v)?;
+                }
+            }
+        }
+        let c = f.criteria.as_ref().ok_or_else(|| {
+            self.bad(
+                "criteria",
+                "missing: a scenario without pass/fail criteria would pass trivially",
+            )
+        })?;
+        if c.count() == 0 {
+            return Err(self.bad(
+                "criteria",
+                "is empty: a scenario without pass/fail criteria would pass trivially",
+            ));
+        }
+        if let Some(v) = c.max_body_drift {
+            self.positive("criteria.max_body_drift", v)?;
+        }
+        if let Some(v) = c.max_tracking_error_deg {
+            self.positive("criteria.max_tracking_error_deg", v)?;
+        }
+        if let Some(l) = &c.cups_held {
+            for (i, n) in l.iter().enumerate() {
+                self.limb(&format!("criteria.cups_held[{i}]"), n)?;
+            }
+        }
+        if let Some(l) = &c.cup_at {
+            for (i, a) in l.iter().enumerate() {
+                self.limb(&format!("criteria.cup_at[{i}].limb"), &a.limb)?;
+                self.positive(&format!("criteria.cup_at[{i}].tolerance"), a.tolerance)?;
+                for (j, v) in a.offset.iter().enumerate() {
+                    self.finite(&format!("criteria.cup_at[{i}].offset[{j}]"), *v)?;
+                }
+            }
+        }
+        if c.no_cup_lost == Some(true) && c.expect_cup_lost == Some(true) {
+            return Err(self.bad(
+                "criteria.expect_cup_lost",
+                "contradicts criteria.no_cup_lost: no run could pass",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Best-effort line of a dotted key path such as `obstacle[1].size[0]` in TOML text:
+/// finds the n-th `[[obstacle]]` (or `[obstacle]`) header, then the key after it.
+fn locate(text: &str, key: &str) -> Option<usize> {
+    let mut start_line = 0usize;
+    let parts: Vec<&str> = key.split('.').collect();
+    let lines: Vec<&str> = text.lines().collect();
+    let mut section = String::new();
+    for (pi, part) in parts.iter().enumerate() {
+        let (name, idx) = match part.find('[') {
+            Some(b) => (
+                &part[..b],
+                part[b + 1..part.find(']')?].parse::<usize>().ok(),
+            ),
+            None => (*part, None),
+        };
+        if !section.is_empty() {
+            section.push('.');
+        }
+        section.push_str(name);
+        let last = pi + 1 == parts.len();
+        if let (Some(i), false) = (idx, last) {
+            // An array of tables: find its i-th header.
+            let header = format!("[[{section}]]");
+            let mut seen = 0;
+            let mut found = None;
+            for (ln, l) in lines.iter().enumerate().skip(start_line) {
+                if l.trim() == header {
+                    if seen == i {
+                        found = Some(ln);
+                        break;
+                    }
+                    seen += 1;
+                }
+            }
+            start_line = found? + 1;
+            section.clear();
+        } else if !last {
+            let header = format!("[{section}]");
+            if let Some(ln) = lines
+                .iter()
+                .skip(start_line)
+                .position(|l| l.trim() == header)
+            {
+                start_line += ln + 1;
+                section.clear();
+            }
+        } else {
+            for (ln, l) in lines.iter().enumerate().skip(start_line) {
+                let t = l.trim_start();
+                if t.starts_with(name) && t[name.len()..].trim_start().starts_with('=') {
+                    return Some(ln + 1);
+                }
+                if ln > start_line && t.starts_with('[') && section.is_empty() {
+                    break;
+                }
+            }
+            return if start_line > 0 {
+                Some(start_line)
+            } else {
+                None
+            };
+        }
+    }
+    None
+}
+
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+fn default_friction() -> f64 {
+    0.8
+}
+fn default_wall_x() -> f64 {
+    0.30
+}
+fn default_wall_height() -> f64 {
+    1.0
+}
+fn default_wall_width() -> f64 {
+    2.0
+}
+fn default_stance_pitch() -> f64 {
+    30.0
+}
+fn default_stance_knee() -> f64 {
+    -130.0
+}
+fn default_dt() -> f64 {
+    0.001
+}
+fn default_control_rate() -> f64 {
+    100.0
+}
+fn default_iterations() -> usize {
+    1
+}
+fn default_latency() -> f64 {
+    0.1
+}
+fn default_planner() -> String {
+    "script".into()
+}
+fn default_lift() -> f64 {
+    0.03
+}

@@ -1,0 +1,167 @@
+//! Suction cups: states, surfaces, and the holding limits read off the cup's fixed joint.
+
+use crate::model::CupParams;
+use nalgebra::Vector3;
+use rapier3d::prelude::{ImpulseJointHandle, RigidBodyHandle};
+
+/// A steel plane a cup can grip.
+#[derive(Debug, Clone)]
+pub struct Surface {
+    pub name: String,
+    pub body: RigidBodyHandle,
+    /// A point of the plane (world, m).
+    pub point: Vector3<f64>,
+    /// Outward unit normal (world).
+    pub normal: Vector3<f64>,
+    /// Half extents of the plane in its two in-plane directions (m).
+    pub half_extent: [f64; 2],
+    /// Centre of the plane's extent (world, m).
+    pub center: Vector3<f64>,
+}
+
+impl Surface {
+    /// Signed distance of a point from the plane (m), positive on the outward side.
+    pub fn distance(&self, p: &Vector3<f64>) -> f64 {
+        (p - self.point).dot(&self.normal)
+    }
+
+    /// Whether the point's projection lies on the plate.
+    pub fn within_extent(&self, p: &Vector3<f64>) -> bool {
+        let d = p - self.center;
+        let t = d - self.normal * d.dot(&self.normal);
+        // The two in-plane axes: for a horizontal plate x and y, for a wall y and z.
+        let (u, v) = if self.normal.z.abs() > 0.5 {
+            (Vector3::x(), Vector3::y())
+        } else {
+            (Vector3::y(), Vector3::z())
+        };
+        t.dot(&u).abs() <= self.half_extent[0] && t.dot(&v).abs() <= self.half_extent[1]
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CupState {
+    /// Vacuum off, not touching or not gripping.
+    Free,
+    /// Vacuum on, waiting for the attach conditions.
+    Armed,
+    /// Conditions hold since `since` (s); vacuum building on surface `surface`.
+    Attaching { since: f64, surface: usize },
+    /// Held by a fixed joint to surface `surface`.
+    Attached {
+        joint: ImpulseJointHandle,
+        surface: usize,
+    },
+    /// Let go because a holding limit was exceeded.
+    Lost,
+}
+
+impl CupState {
+    pub fn name(&self) -> &'static str {
+        match self {
+            CupState::Free => "free",
+            CupState::Armed => "armed",
+            CupState::Attaching { .. } => "attaching",
+            CupState::Attached { .. } => "attached",
+            CupState::Lost => "lost",
+        }
+    }
+}
+
+/// Which holding limit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoadKind {
+    PullOff,
+    Shear,
+    Peel,
+}
+
+impl LoadKind {
+    pub fn name(&self) -> &'static str {
+        match self {
+            LoadKind::PullOff => "pull-off force",
+            LoadKind::Shear => "shear force",
+            LoadKind::Peel => "peel moment",
+        }
+    }
+    pub fn unit(&self) -> &'static str {
+        match self {
+            LoadKind::Peel => "N·m",
+            _ => "N",
+        }
+    }
+}
+
+/// The load a held cup carries (what the vacuum must resist).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CupLoad {
+    /// N pulling the cup off the surface (0 when pressed on).
+    pub pull: f64,
+    /// N in the surface plane.
+    pub shear: f64,
+    /// N·m about axes in the surface plane.
+    pub peel: f64,
+}
+
+impl CupLoad {
+    /// From the joint's force and moment in its frame 1, whose x axis points into the
+    /// surface. rapier reports the impulse acting on body 1 (the surface); the cup gets
+    /// the opposite. The vacuum pulls the cup back on when the force on the cup points
+    /// into the surface (+x): pull = max(0, −f.x).
+    pub fn from_frame1(f: &Vector3<f64>, m: &Vector3<f64>) -> CupLoad {
+        CupLoad {
+            pull: (-f.x).max(0.0),
+            shear: (f.y * f.y + f.z * f.z).sqrt(),
+            peel: (m.y * m.y + m.z * m.z).sqrt(),
+        }
+    }
+
+    pub fn max(&self, o: &CupLoad) -> CupLoad {
+        CupLoad {
+            pull: self.pull.max(o.pull),
+            shear: self.shear.max(o.shear),
+            peel: self.peel.max(o.peel),
+        }
+    }
+
+    /// The first limit exceeded, with the load and the limit.
+    pub fn exceeded(&self, p: &CupParams) -> Option<(LoadKind, f64, f64)> {
+        if self.pull > p.pull_off {
+            Some((LoadKind::PullOff, self.pull, p.pull_off))
+        } else if self.shear > p.shear {
+            Some((LoadKind::Shear, self.shear, p.shear))
+        } else if self.peel > p.peel {
+            Some((LoadKind::Peel, self.peel, p.peel))
+        } else {
+            None
+        }
+    }
+}
+
+/// One suction cup's run state.
+#[derive(Debug, Clone)]
+pub struct Cup {
+    pub limb: String,
+    pub state: CupState,
+    /// Load of the last step.
+    pub load: CupLoad,
+    /// Largest load seen while held.
+    pub peak: CupLoad,
+    /// Where the face was put on the surface at the last attach (world, m).
+    pub attached_at: Option<Vector3<f64>>,
+    /// The load that broke it, if it was lost.
+    pub lost: Option<(LoadKind, f64)>,
+}
+
+impl Cup {
+    pub fn new(limb: &str) -> Cup {
+        Cup {
+            limb: limb.to_string(),
+            state: CupState::Free,
+            load: CupLoad::default(),
+            peak: CupLoad::default(),
+            attached_at: None,
+            lost: None,
+        }
+    }
+}

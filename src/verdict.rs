@@ -1,0 +1,224 @@
+//! Pass/fail: the scenario's criteria judged on what the run measured.
+
+use crate::scenario::Criteria;
+use serde::Serialize;
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    Pass,
+    Fail,
+    PhysicsDiverged,
+    Interrupted,
+    Timeout,
+}
+
+impl Status {
+    pub fn label(&self) -> &'static str {
+        match self {
+            Status::Pass => "PASS",
+            Status::Fail => "FAIL",
+            Status::PhysicsDiverged => "FAIL (physics_diverged)",
+            Status::Interrupted => "INTERRUPTED",
+            Status::Timeout => "FAIL (timeout)",
+        }
+    }
+}
+
+/// One criterion with what was measured.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CriterionResult {
+    pub name: String,
+    pub passed: bool,
+    /// The measured value, in words with units.
+    pub measured: String,
+    /// The limit or expectation.
+    pub expected: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Verdict {
+    pub status: Status,
+    pub criteria: Vec<CriterionResult>,
+    /// Why the run stopped early, if it did.
+    pub reason: Option<String>,
+}
+
+impl Verdict {
+    pub fn passed(&self) -> bool {
+        self.status == Status::Pass
+    }
+}
+
+/// What the runner measured, the inputs of the verdict.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Metrics {
+    /// m, largest distance of the body from its planned position
+    pub max_body_drift: f64,
+    /// rad, largest worm error from its setpoint
+    pub max_tracking_error: f64,
+    /// Name of the worm joint with the largest error.
+    pub worst_joint: String,
+    /// (limb, what broke it, load, time s)
+    pub cups_lost: Vec<(String, String, f64, f64)>,
+    /// (limb, final distance from the goal m), for cup_at criteria; NaN when not attached.
+    pub cup_at_error: Vec<(String, f64)>,
+    pub task_complete: bool,
+    pub task_failure: Option<String>,
+    /// Largest |actual − scheduled| spawn or despawn time, s; and how many were missed.
+    pub schedule_error: f64,
+    pub schedule_missed: usize,
+    pub stalls: Vec<String>,
+    /// s of simulated time run
+    pub sim_time: f64,
+}
+
+/// Judges `m` against `c`. `diverged` and `stopped` end the run as failures regardless.
+pub fn judge(
+    c: &Criteria,
+    m: &Metrics,
+    dt: f64,
+    diverged: Option<&str>,
+    stopped: Option<Status>,
+) -> Verdict {
+    let mut out = Vec::new();
+    let mut push = |name: &str, passed: bool, measured: String, expected: String| {
+        out.push(CriterionResult {
+            name: name.into(),
+            passed,
+            measured,
+            expected,
+        })
+    };
+    if let Some(lim) = c.max_body_drift {
+        push(
+            "max_body_drift",
+            m.max_body_drift <= lim,
+            format!("{:.3} mm", m.max_body_drift * 1e3),
+            format!("<= {:.3} mm", lim * 1e3),
+        );
+    }
+    if let Some(lim) = c.max_tracking_error_deg {
+        let v = m.max_tracking_error.to_degrees();
+        push(
+            "max_tracking_error_deg",
+            v <= lim,
+            format!("{v:.3} deg ({})", m.worst_joint),
+            format!("<= {lim} deg"),
+        );
+    }
+    let lost_names: Vec<&str> = m.cups_lost.iter().map(|l| l.0.as_str()).collect();
+    let lost_text = if m.cups_lost.is_empty() {
+        "none lost".to_string()
+    } else {
+        m.cups_lost
+            .iter()
+            .map(|(l, k, v, t)| format!("{l} lost at {t:.3} s ({k} {v:.2})"))
+            .collect::<Vec<_>>()
+            .join("; ")
+    };
+    if let Some(held) = &c.cups_held {
+        let bad: Vec<&String> = held
+            .iter()
+            .filter(|h| lost_names.contains(&h.as_str()))
+            .collect();
+        push(
+            "cups_held",
+            bad.is_empty(),
+            lost_text.clone(),
+            format!("cups {} never lost", held.join(", ")),
+        );
+    }
+    if c.no_cup_lost == Some(true) {
+        push(
+            "no_cup_lost",
+            m.cups_lost.is_empty(),
+            lost_text.clone(),
+            "no cup lost".into(),
+        );
+    }
+    if c.expect_cup_lost == Some(true) {
+        push(
+            "expect_cup_lost",
+            !m.cups_lost.is_empty(),
+            lost_text.clone(),
+            "at least one cup lost".into(),
+        );
+    }
+    if let Some(list) = &c.cup_at {
+        for a in list {
+            let err = m
+                .cup_at_error
+                .iter()
+                .find(|(l, _)| *l == a.limb)
+                .map(|e| e.1)
+                .unwrap_or(f64::NAN);
+            let measured = if err.is_nan() {
+                "not attached".to_string()
+            } else {
+                format!("{:.2} mm from the goal", err * 1e3)
+            };
+            push(
+                &format!("cup_at[{}]", a.limb),
+                err.is_finite() && err <= a.tolerance,
+                measured,
+                format!("attached within {:.1} mm", a.tolerance * 1e3),
+            );
+        }
+    }
+    if c.task_complete == Some(true) {
+        let measured = match (&m.task_failure, m.task_complete) {
+            (Some(f), _) => format!("failed: {f}"),
+            (None, true) => "complete".into(),
+            (None, false) => "not finished".into(),
+        };
+        push(
+            "task_complete",
+            m.task_complete && m.task_failure.is_none(),
+            measured,
+            "every step done".into(),
+        );
+    }
+    if c.obstacles_on_schedule == Some(true) {
+        push(
+            "obstacles_on_schedule",
+            m.schedule_missed == 0 && m.schedule_error <= dt * 1.0001,
+            format!(
+                "largest error {:.4} s, {} missed",
+                m.schedule_error, m.schedule_missed
+            ),
+            format!("<= {dt} s (one step)"),
+        );
+    }
+    if c.no_stall == Some(true) {
+        push(
+            "no_stall",
+            m.stalls.is_empty(),
+            if m.stalls.is_empty() {
+                "none".into()
+            } else {
+                m.stalls.join(", ")
+            },
+            "no worm stall".into(),
+        );
+    }
+    push(
+        "no_physics_blowup",
+        diverged.is_none(),
+        diverged.unwrap_or("finite").to_string(),
+        "finite, bounded state".into(),
+    );
+    let all = out.iter().all(|c| c.passed);
+    let status = match (stopped, diverged) {
+        (Some(s), _) => s,
+        (None, Some(_)) => Status::PhysicsDiverged,
+        (None, None) if all => Status::Pass,
+        _ => Status::Fail,
+    };
+    Verdict {
+        status,
+        criteria: out,
+        reason: diverged.map(|s| s.to_string()),
+    }
+}

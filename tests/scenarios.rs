@@ -1,0 +1,46 @@
+//! Each bundled scenario, run as a test: its own criteria must hold.
+
+use std::path::Path;
+use trilimb::model::RobotModel;
+use trilimb::runner::{run, RunOptions};
+use trilimb::scenario::Scenario;
+
+fn run_bundled(name: &str) -> trilimb::runner::RunResult {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("worlds")
+        .join(format!("{name}.toml"));
+    let sc = Scenario::load(&path).expect("bundled scenario loads");
+    let model = RobotModel::load(&sc.model_path).expect("bundled model loads");
+    run(&model, &sc, &RunOptions::default())
+}
+
+fn assert_passes(r: &trilimb::runner::RunResult) {
+    let failed: Vec<String> = r
+        .verdict
+        .criteria
+        .iter()
+        .filter(|c| !c.passed)
+        .map(|c| format!("{}: {} (expected {})", c.name, c.measured, c.expected))
+        .collect();
+    assert!(r.verdict.passed(), "criteria failed: {failed:?}");
+}
+
+#[test]
+fn stand_holds_still_for_ten_seconds() {
+    let r = run_bundled("stand");
+    assert_passes(&r);
+    assert!(r.metrics.max_body_drift < 0.001);
+    assert!(r.metrics.cups_lost.is_empty());
+}
+
+#[test]
+fn same_scenario_and_seed_give_identical_joint_trajectories() {
+    let a = run_bundled("stand");
+    let b = run_bundled("stand");
+    assert_eq!(a.trajectory.len(), b.trajectory.len());
+    for (x, y) in a.trajectory.iter().zip(&b.trajectory) {
+        let xb: Vec<u64> = x.iter().map(|v| v.to_bits()).collect();
+        let yb: Vec<u64> = y.iter().map(|v| v.to_bits()).collect();
+        assert_eq!(xb, yb);
+    }
+}
