@@ -88,6 +88,16 @@ pub fn run(model: &RobotModel, sc: &Scenario, opts: &RunOptions) -> RunResult {
                             name: o.spec.name.clone(),
                             pose: o.pose_at(t),
                         });
+                        let e = Event {
+                            time: t,
+                            kind: EventKind::ObstaclePerceived {
+                                name: o.spec.name.clone(),
+                            },
+                        };
+                        if opts.progress {
+                            eprintln!("[{t:7.3} s] {}", e.kind);
+                        }
+                        events.push(e);
                     }
                 }
             }

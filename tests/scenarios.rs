@@ -44,3 +44,44 @@ fn same_scenario_and_seed_give_identical_joint_trajectories() {
         assert_eq!(xb, yb);
     }
 }
+
+#[test]
+fn obstacles_spawn_and_vanish_on_schedule() {
+    let r = run_bundled("obstacle_schedule");
+    assert_passes(&r);
+    let spawned = r
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, trilimb::sim::EventKind::ObstacleSpawned { .. }))
+        .count();
+    let gone = r
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, trilimb::sim::EventKind::ObstacleDespawned { .. }))
+        .count();
+    let seen = r
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, trilimb::sim::EventKind::ObstaclePerceived { .. }))
+        .count();
+    assert_eq!((spawned, gone, seen), (3, 3, 3));
+}
+
+#[test]
+fn overload_strike_breaks_a_cup_and_reports_the_force() {
+    let r = run_bundled("overload");
+    assert_passes(&r);
+    let (_, _, load, _) = &r.metrics.cups_lost[0];
+    assert!(*load > 60.0, "breaking load {load}");
+}
+
+#[test]
+fn unbalanced_step_peels_a_cup() {
+    let r = run_bundled("step_floor_unbalanced");
+    assert_passes(&r);
+    assert!(
+        r.metrics.cups_lost.iter().any(|l| l.1 == "peel moment"),
+        "{:?}",
+        r.metrics.cups_lost
+    );
+}

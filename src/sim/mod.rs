@@ -52,6 +52,10 @@ pub enum EventKind {
     ObstacleDespawned {
         name: String,
     },
+    /// The planner learned of the obstacle (after the perception latency).
+    ObstaclePerceived {
+        name: String,
+    },
     CupAttaching {
         limb: String,
         surface: String,
@@ -94,6 +98,7 @@ impl std::fmt::Display for EventKind {
         match self {
             EventKind::ObstacleSpawned { name } => write!(f, "obstacle '{name}' spawned"),
             EventKind::ObstacleDespawned { name } => write!(f, "obstacle '{name}' vanished"),
+            EventKind::ObstaclePerceived { name } => write!(f, "obstacle '{name}' perceived"),
             EventKind::CupAttaching { limb, surface } => {
                 write!(f, "cup {limb} attaching to {surface} (vacuum building)")
             }

@@ -1,0 +1,267 @@
+//! Unit-level physics behaviour: cup attach refusal, holding limits, ankle brakes,
+//! worm self-locking, leg IK round trips.
+
+use nalgebra::{Isometry3, Vector3};
+use rand::{Rng, SeedableRng};
+use std::path::Path;
+use trilimb::kin;
+use trilimb::model::RobotModel;
+use trilimb::scenario::Scenario;
+use trilimb::sim::{CupState, EventKind, LoadKind, Sim};
+
+fn stand() -> (RobotModel, Scenario) {
+    let sc =
+        Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/stand.toml")).unwrap();
+    let model = RobotModel::load(&sc.model_path).unwrap();
+    (model, sc)
+}
+
+fn steps(sim: &mut Sim, model: &RobotModel, n: usize) {
+    for _ in 0..n {
+        sim.step(model);
+    }
+}
+
+fn lost(sim: &Sim) -> Vec<(String, LoadKind, f64)> {
+    sim.events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::CupLost {
+                limb, kind, load, ..
+            } => Some((limb.clone(), *kind, *load)),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Pushes on cup `limb` with a constant world force (N) and torque (N·m).
+fn load_cup(sim: &mut Sim, model: &RobotModel, limb: usize, f: Vector3<f64>, m: Vector3<f64>) {
+    let h = sim.bodies[model.limbs[limb].cup_link];
+    let rb = sim.world.bodies.get_mut(h).unwrap();
+    rb.add_force(
+        rapier3d::math::Vector::new(f.x as f32, f.y as f32, f.z as f32),
+        true,
+    );
+    rb.add_torque(
+        rapier3d::math::Vector::new(m.x as f32, m.y as f32, m.z as f32),
+        true,
+    );
+}
+
+#[test]
+fn pull_off_over_the_limit_tears_the_cup_off() {
+    let (model, sc) = stand();
+    let mut sim = Sim::new(&model, &sc);
+    load_cup(
+        &mut sim,
+        &model,
+        0,
+        Vector3::new(0.0, 0.0, 1.5 * model.cup.pull_off),
+        Vector3::zeros(),
+    );
+    steps(&mut sim, &model, 50);
+    let l = lost(&sim);
+    assert!(
+        l.iter()
+            .any(|(limb, k, v)| limb == "a" && *k == LoadKind::PullOff && *v > model.cup.pull_off),
+        "{l:?}"
+    );
+}
+
+#[test]
+fn pull_below_the_limit_holds() {
+    let (model, sc) = stand();
+    let mut sim = Sim::new(&model, &sc);
+    load_cup(
+        &mut sim,
+        &model,
+        0,
+        Vector3::new(0.0, 0.0, 0.5 * model.cup.pull_off),
+        Vector3::zeros(),
+    );
+    steps(&mut sim, &model, 200);
+    assert!(lost(&sim).is_empty(), "{:?}", lost(&sim));
+    assert!(
+        sim.cups[0].peak.pull > 0.3 * model.cup.pull_off,
+        "pull {:.1} N",
+        sim.cups[0].peak.pull
+    );
+}
+
+#[test]
+fn shear_over_the_limit_tears_the_cup_off() {
+    let (model, sc) = stand();
+    let mut sim = Sim::new(&model, &sc);
+    load_cup(
+        &mut sim,
+        &model,
+        0,
+        Vector3::new(0.0, 3.0 * model.cup.shear, 0.0),
+        Vector3::zeros(),
+    );
+    steps(&mut sim, &model, 50);
+    let l = lost(&sim);
+    assert!(
+        l.iter()
+            .any(|(limb, k, _)| limb == "a" && *k == LoadKind::Shear),
+        "{l:?}"
+    );
+}
+
+#[test]
+fn peel_moment_over_the_limit_tears_the_cup_off() {
+    let (model, sc) = stand();
+    let mut sim = Sim::new(&model, &sc);
+    load_cup(
+        &mut sim,
+        &model,
+        0,
+        Vector3::zeros(),
+        Vector3::new(0.0, 3.0 * model.cup.peel, 0.0),
+    );
+    steps(&mut sim, &model, 50);
+    let l = lost(&sim);
+    assert!(
+        l.iter()
+            .any(|(limb, k, _)| limb == "a" && *k == LoadKind::Peel),
+        "{l:?}"
+    );
+}
+
+#[test]
+fn ankle_brakes_engage_with_two_cups_and_release_with_three() {
+    let (model, sc) = stand();
+    let mut sim = Sim::new(&model, &sc);
+    let braked = |sim: &Sim, l: usize| sim.servos[model.limbs[l].ankle[0]].braked;
+    assert!(
+        !(braked(&sim, 0) || braked(&sim, 1) || braked(&sim, 2)),
+        "three cups: all free"
+    );
+    sim.release_cup(&model, 0);
+    assert!(
+        !braked(&sim, 0) && braked(&sim, 1) && braked(&sim, 2),
+        "two cups hold: their ankles brake"
+    );
+    // The released cup is still flush and at rest: switching the vacuum on re-attaches it.
+    sim.arm_cup(0);
+    for _ in 0..100 {
+        steps(&mut sim, &model, 10);
+        sim.update_cups(&model);
+    }
+    assert!(
+        matches!(sim.cups[0].state, CupState::Attached { .. }),
+        "{:?}",
+        sim.cups[0].state
+    );
+    assert!(
+        !(braked(&sim, 0) || braked(&sim, 1) || braked(&sim, 2)),
+        "three cups again: all free"
+    );
+}
+
+#[test]
+fn cup_attach_is_refused_when_too_far_or_moving() {
+    let (model, mut sc) = stand();
+    // Two cups and no gravity: the body stays put while limb a moves.
+    sc.robot.attached = Some(vec!["b".into(), "c".into()]);
+    sc.world.gravity = [0.0, 0.0, 0.0];
+    let mut sim = Sim::new(&model, &sc);
+    // Lift limb a: the hip pitch up by 10 degrees.
+    let mut q: Vec<f64> = (0..model.joints.len())
+        .map(|j| sim.servos[j].command)
+        .collect();
+    q[model.limbs[0].worm[1]] += 10f64.to_radians();
+    sim.command_worms(&model, &q);
+    steps(&mut sim, &model, 20);
+    let moving = sim.attach_check(&model, 0).unwrap_err();
+    assert!(moving.contains("moving"), "{moving}");
+    steps(&mut sim, &model, 600);
+    let far = sim.attach_check(&model, 0).unwrap_err();
+    assert!(far.contains("mm from the floor"), "{far}");
+    sim.arm_cup(0);
+    for _ in 0..50 {
+        steps(&mut sim, &model, 10);
+        sim.update_cups(&model);
+    }
+    assert_eq!(sim.cups[0].state, CupState::Armed);
+}
+
+#[test]
+fn worm_joint_does_not_back_drive_under_a_load_below_its_hold_torque() {
+    let (model, mut sc) = stand();
+    sc.robot.attached = Some(vec!["b".into(), "c".into()]);
+    sc.world.gravity = [0.0, 0.0, 0.0];
+    let mut sim = Sim::new(&model, &sc);
+    let knee = model.limbs[0].worm[2];
+    let q0 = sim.joint(&model, knee).q;
+    // A 40 N push at the free cup, about 0.11 m from the knee: ~4 N·m, below the hold torque.
+    load_cup(
+        &mut sim,
+        &model,
+        0,
+        Vector3::new(40.0, 0.0, 0.0),
+        Vector3::zeros(),
+    );
+    steps(&mut sim, &model, 1000);
+    let q1 = sim.joint(&model, knee).q;
+    assert!(
+        (q1 - q0).abs() < 0.01,
+        "knee moved {:.3} deg",
+        (q1 - q0).to_degrees()
+    );
+    assert!(!sim.servos[knee].stalled);
+}
+
+#[test]
+fn leg_ik_round_trips_forward_kinematics() {
+    let (model, _) = stand();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let mut checked = 0;
+    for _ in 0..2000 {
+        let limb = rng.random_range(0..3);
+        let l = &model.limbs[limb];
+        let mut q = vec![0.0; model.joints.len()];
+        for &j in &l.worm {
+            let jt = &model.joints[j];
+            q[j] = rng.random_range(jt.lower..jt.upper);
+        }
+        let poses = kin::forward(&model, &Isometry3::identity(), &q);
+        let ankle = poses[model.joints[l.ankle[0]].child].translation.vector;
+        let sols = kin::leg_ik_all(&model, limb, &ankle).expect("reachable by construction");
+        let found = sols
+            .iter()
+            .any(|s| s.within_limits && (0..3).all(|k| (s.q[k] - q[l.worm[k]]).abs() < 1e-6));
+        assert!(
+            found,
+            "limb {limb} q {:?} not among {sols:?}",
+            l.worm.map(|j| q[j])
+        );
+        for s in sols {
+            let mut q2 = q.clone();
+            for k in 0..3 {
+                q2[l.worm[k]] = s.q[k];
+            }
+            let p2 = kin::forward(&model, &Isometry3::identity(), &q2)
+                [model.joints[l.ankle[0]].child]
+                .translation
+                .vector;
+            assert!(
+                (p2 - ankle).norm() < 1e-9,
+                "solution misses by {:e} m",
+                (p2 - ankle).norm()
+            );
+        }
+        checked += 1;
+    }
+    assert_eq!(checked, 2000);
+}
+
+#[test]
+fn leg_ik_reports_an_unreachable_target() {
+    let (model, _) = stand();
+    let far = Vector3::new(1.0, 0.0, 0.0);
+    assert!(matches!(
+        kin::leg_ik_all(&model, 0, &far),
+        Err(kin::IkFailure::OutOfReach { .. })
+    ));
+}
