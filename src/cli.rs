@@ -49,6 +49,9 @@ pub fn run(path: &Path, seed: Option<u64>, progress: bool) -> u8 {
             c.expected
         );
     }
+    for (limb, pull, shear, peel) in &r.metrics.peak_cup_loads {
+        println!("  cup {limb} peak load while held: pull {pull:.1} N, shear {shear:.1} N, peel {peel:.2} N·m");
+    }
     println!(
         "  simulated {:.3} s in {:.2} s wall ({:.1}x real time)",
         r.metrics.sim_time,

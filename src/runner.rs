@@ -122,6 +122,7 @@ pub fn run(model: &RobotModel, sc: &Scenario, opts: &RunOptions) -> RunResult {
                         face,
                         ankle,
                         anchor: c.attached_at,
+                        anchor_ankle: c.ankle_at,
                         normal,
                     }
                 })
@@ -192,6 +193,11 @@ pub fn run(model: &RobotModel, sc: &Scenario, opts: &RunOptions) -> RunResult {
     }
 
     metrics.sim_time = sim.time();
+    metrics.peak_cup_loads = sim
+        .cups
+        .iter()
+        .map(|c| (c.limb.clone(), c.peak.pull, c.peak.shear, c.peak.peel))
+        .collect();
     for e in &events {
         if let EventKind::CupLost {
             limb, kind, load, ..

@@ -70,6 +70,8 @@ pub struct Metrics {
     pub schedule_error: f64,
     pub schedule_missed: usize,
     pub stalls: Vec<String>,
+    /// (limb, largest pull-off N, shear N, peel N·m) while held.
+    pub peak_cup_loads: Vec<(String, f64, f64, f64)>,
     /// s of simulated time run
     pub sim_time: f64,
 }

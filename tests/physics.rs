@@ -265,3 +265,25 @@ fn leg_ik_reports_an_unreachable_target() {
         Err(kin::IkFailure::OutOfReach { .. })
     ));
 }
+
+#[test]
+fn cup_reads_an_applied_moment() {
+    // Zero gravity, a known moment about a horizontal axis on cup a: the cup's peel reading
+    // must match it (most of it flows straight into that cup's own joint).
+    let (model, mut sc) = stand();
+    sc.world.gravity = [0.0, 0.0, 0.0];
+    let mut sim = Sim::new(&model, &sc);
+    load_cup(
+        &mut sim,
+        &model,
+        0,
+        Vector3::zeros(),
+        Vector3::new(0.0, 2.0, 0.0),
+    );
+    steps(&mut sim, &model, 500);
+    let peel = sim.cups[0].load.peel;
+    assert!(
+        (peel - 2.0).abs() < 0.25,
+        "read {peel:.3} N·m for an applied 2 N·m"
+    );
+}

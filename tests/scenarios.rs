@@ -85,3 +85,17 @@ fn unbalanced_step_peels_a_cup() {
         r.metrics.cups_lost
     );
 }
+
+#[test]
+fn balanced_step_along_the_floor_reattaches_the_cup() {
+    let r = run_bundled("step_floor");
+    assert_passes(&r);
+    let attached = r
+        .events
+        .iter()
+        .filter(
+            |e| matches!(&e.kind, trilimb::sim::EventKind::CupAttached { limb, .. } if limb == "a"),
+        )
+        .count();
+    assert_eq!(attached, 1, "cup a re-attached once");
+}

@@ -124,18 +124,17 @@ pub fn ankle_over_face(
     face + normal * model.cup_geom.face_offset
 }
 
-/// Stance IK: the worm joint angles of `limb` that keep its cup, flush at `face` on a
-/// surface with outward `normal` (world), while the body is at `base` (world).
+/// Stance IK: the worm joint angles of `limb` that keep its held cup's ankle centre at
+/// `ankle` (world) while the body is at `base` (world). The cup itself is held by its
+/// joint; the passive ankle takes up the orientation.
 pub fn stance_ik(
     model: &RobotModel,
     limb: usize,
     base: &Isometry3<f64>,
-    face: &Vector3<f64>,
-    normal: &Vector3<f64>,
+    ankle: &Vector3<f64>,
     reference: &[f64; 3],
 ) -> Result<[f64; 3], IkFailure> {
-    let ankle_w = ankle_over_face(model, face, normal);
-    let target = base.inverse_transform_point(&Point3::from(ankle_w)).coords;
+    let target = base.inverse_transform_point(&Point3::from(*ankle)).coords;
     leg_ik(model, limb, &target, reference)
 }
 

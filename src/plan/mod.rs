@@ -17,6 +17,8 @@ pub struct CupView {
     pub ankle: Vector3<f64>,
     /// Where the face was put down at the last attach (world, m).
     pub anchor: Option<Vector3<f64>>,
+    /// Where the ankle centre was when the cup gripped (world, m).
+    pub anchor_ankle: Option<Vector3<f64>>,
     /// Outward normal of the surface it holds on, if attached.
     pub normal: Option<Vector3<f64>>,
 }

@@ -10,7 +10,7 @@ use crate::scenario::Step;
 use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 
 /// How far a cup is pressed past the surface while attaching (m).
-pub const PRESS_DEPTH: f64 = 0.002;
+pub const PRESS_DEPTH: f64 = 0.0;
 
 /// A swing in progress: the path of the moving cup's ankle centre.
 #[derive(Debug, Clone)]
@@ -236,17 +236,16 @@ impl Planner for ScriptPlanner {
                 self.targets[limb.worm[1]],
                 self.targets[limb.worm[2]],
             ];
-            let solved =
-                if let (true, Some(anchor), Some(n)) = (cup.holding(), cup.anchor, cup.normal) {
-                    kin::stance_ik(model, li, &planned_base, &anchor, &n, &reference)
-                } else if let Some(ankle) = self.free_ankle[li] {
-                    let local = planned_base
-                        .inverse_transform_point(&Point3::from(ankle))
-                        .coords;
-                    kin::leg_ik(model, li, &local, &reference)
-                } else {
-                    Ok(reference)
-                };
+            let solved = if let (true, Some(anchor)) = (cup.holding(), cup.anchor_ankle) {
+                kin::stance_ik(model, li, &planned_base, &anchor, &reference)
+            } else if let Some(ankle) = self.free_ankle[li] {
+                let local = planned_base
+                    .inverse_transform_point(&Point3::from(ankle))
+                    .coords;
+                kin::leg_ik(model, li, &local, &reference)
+            } else {
+                Ok(reference)
+            };
             match solved {
                 Ok(q) => {
                     for (&j, v) in limb.worm.iter().zip(q) {
@@ -325,9 +324,9 @@ fn balance_pose(
     for _ in 0..8 {
         for (li, limb) in model.limbs.iter().enumerate() {
             let c = &obs.cups[li];
-            if let (Some(a), Some(n)) = (c.anchor, c.normal) {
+            if let (Some(a), true) = (c.anchor_ankle, c.holding()) {
                 let r = [q[limb.worm[0]], q[limb.worm[1]], q[limb.worm[2]]];
-                if let Ok(s) = kin::stance_ik(model, li, &pose, &a, &n, &r) {
+                if let Ok(s) = kin::stance_ik(model, li, &pose, &a, &r) {
                     for (&j, v) in limb.worm.iter().zip(s) {
                         q[j] = v;
                     }

@@ -88,6 +88,10 @@ pub struct RobotSpec {
     pub stance_hip_pitch_deg: f64,
     #[serde(default = "default_stance_knee")]
     pub stance_knee_deg: f64,
+    /// Start hip yaw of limbs a, b, c (deg): turns each leg about its hip, so the cups can
+    /// stand closer together or farther apart than the symmetric stance.
+    #[serde(default)]
+    pub stance_hip_yaw_deg: [f64; 3],
     /// Limbs whose cups hold at t = 0 (default: all).
     #[serde(default)]
     pub attached: Option<Vec<String>>,
@@ -444,6 +448,9 @@ impl Validator<'_> {
         self.finite("robot.base_yaw_deg", f.robot.base_yaw_deg)?;
         self.finite("robot.stance_hip_pitch_deg", f.robot.stance_hip_pitch_deg)?;
         self.finite("robot.stance_knee_deg", f.robot.stance_knee_deg)?;
+        for (i, v) in f.robot.stance_hip_yaw_deg.iter().enumerate() {
+            self.finite(&format!("robot.stance_hip_yaw_deg[{i}]"), *v)?;
+        }
         if let Some(a) = &f.robot.attached {
             for (i, l) in a.iter().enumerate() {
                 self.limb(&format!("robot.attached[{i}]"), l)?;
@@ -738,10 +745,10 @@ fn default_wall_width() -> f64 {
     2.0
 }
 fn default_stance_pitch() -> f64 {
-    30.0
+    20.0
 }
 fn default_stance_knee() -> f64 {
-    -130.0
+    -120.0
 }
 fn default_dt() -> f64 {
     0.001

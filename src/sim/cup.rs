@@ -149,6 +149,8 @@ pub struct Cup {
     pub peak: CupLoad,
     /// Where the face was put on the surface at the last attach (world, m).
     pub attached_at: Option<Vector3<f64>>,
+    /// Where the ankle centre was at the last attach (world, m): stance IK holds it there.
+    pub ankle_at: Option<Vector3<f64>>,
     /// The load that broke it, if it was lost.
     pub lost: Option<(LoadKind, f64)>,
 }
@@ -161,6 +163,7 @@ impl Cup {
             load: CupLoad::default(),
             peak: CupLoad::default(),
             attached_at: None,
+            ankle_at: None,
             lost: None,
         }
     }

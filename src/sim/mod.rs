@@ -191,6 +191,9 @@ pub struct Sim {
     pub diverged: Option<String>,
 }
 
+/// Joint angular impulse (per substep) to moment (N·m): see `check_cup_loads`.
+pub const ANGULAR_IMPULSE_TO_MOMENT: f64 = 0.5;
+
 /// Largest speed (m/s) of a robot link before the run counts as blown up.
 pub const DIVERGED_SPEED: f64 = 50.0;
 
@@ -199,7 +202,8 @@ impl Sim {
     /// flush on the floor. Returns the base pose and the joint vector.
     pub fn start_pose(model: &RobotModel, sc: &Scenario) -> (Isometry3<f64>, Vec<f64>) {
         let mut q = vec![0.0; model.joints.len()];
-        for l in &model.limbs {
+        for (li, l) in model.limbs.iter().enumerate() {
+            q[l.worm[0]] = sc.robot.stance_hip_yaw_deg[li].to_radians();
             q[l.worm[1]] = sc.robot.stance_hip_pitch_deg.to_radians();
             q[l.worm[2]] = sc.robot.stance_knee_deg.to_radians();
         }
@@ -654,12 +658,14 @@ impl Sim {
             } else {
                 w.drive_torque
             };
-            let reach = limit / w.stiffness;
             // The multibody damping acts on the joint rate alone; leading the rest angle by
             // damping/stiffness × setpoint rate makes the spring a PD on the setpoint's
-            // angle and rate: k·(sp − q) + d·(sp_rate − q_rate).
+            // angle and rate: k·(sp − q) + d·(sp_rate − q_rate). The joint torque
+            // k·(rest − q) − d·q_rate is kept within ±limit by clamping the rest angle.
             let lead = w.damping / w.stiffness * s.setpoint_vel;
-            s.rest = (s.setpoint + lead).clamp(reading.q - reach, reading.q + reach);
+            let centre = reading.q + w.damping * reading.qd / w.stiffness;
+            let reach = limit / w.stiffness;
+            s.rest = (s.setpoint + lead).clamp(centre - reach, centre + reach);
             self.write_servo(model, j);
         }
     }
@@ -818,18 +824,18 @@ impl Sim {
         let surf = &self.surfaces[s];
         let cup_pose = self.link_pose(model.limbs[limb].cup_link);
         let (face, axis) = self.cup_face(model, limb);
-        let on_plane = face - surf.normal * surf.distance(&face);
-        // Frame 1 (on the surface body, which sits at the world origin): x into the surface,
-        // y and z in the plane, keeping the cup's roll.
+        // The vacuum holds the cup where it caught it (within `attach_distance` and
+        // `attach_max_tilt_deg` of flush): the joint is created with zero error, so that
+        // gripping causes no impulse. Frame 1, on the surface body (which sits at the world
+        // origin), has x into the surface and y, z in the plane (the cup's roll kept); frame
+        // 2 is the same frame seen from the cup.
         let align = UnitQuaternion::rotation_between(&axis, &-surf.normal)
             .unwrap_or_else(UnitQuaternion::identity);
-        let r1 = align * cup_pose.rotation;
-        let f1 = Isometry3::from_parts(Translation3::from(on_plane), r1);
-        let f2 = Isometry3::from_parts(
-            Translation3::new(model.cup_geom.face_offset, 0.0, 0.0),
-            UnitQuaternion::identity(),
-        );
-        // While held, the joint carries compression too: no contact rows between cup and plate.
+        let f1 = Isometry3::from_parts(Translation3::from(face), align * cup_pose.rotation);
+        let f2 = cup_pose.inverse() * f1;
+        // While held, the joint carries compression too: no contact between cup and plate
+        // (contact and joint fighting over the same few tenths of a millimetre would make
+        // the joint's load, which the holding limits judge, a solver artefact).
         let data = GenericJointBuilder::new(JointAxesMask::LOCKED_FIXED_AXES)
             .local_frame1(pose_to_glam(&f1))
             .local_frame2(pose_to_glam(&f2))
@@ -845,7 +851,8 @@ impl Sim {
             joint: h,
             surface: s,
         };
-        self.cups[limb].attached_at = Some(on_plane);
+        self.cups[limb].attached_at = Some(face);
+        self.cups[limb].ankle_at = Some(cup_pose.translation.vector);
         let t = self.time();
         self.events.push(Event {
             time: t,
@@ -871,7 +878,11 @@ impl Sim {
             };
             let imp = j.impulses;
             let f = Vector3::new(imp[0] as f64, imp[1] as f64, imp[2] as f64) / substep;
-            let m = Vector3::new(imp[3] as f64, imp[4] as f64, imp[5] as f64) / substep;
+            // rapier's angular joint rows act on the quaternion's vector part (half the
+            // rotation angle), so the angular impulse is twice the moment: calibrated by
+            // `tests/physics.rs::cup_reads_an_applied_moment`.
+            let m = Vector3::new(imp[3] as f64, imp[4] as f64, imp[5] as f64) / substep
+                * ANGULAR_IMPULSE_TO_MOMENT;
             let load = CupLoad::from_frame1(&f, &m);
             cup.load = load;
             cup.peak = cup.peak.max(&load);
