@@ -1,11 +1,12 @@
-//! Physics speed of the stand scene: one physics step, and the whole `stand.toml` run
-//! (its real-time factor is 10.5 s divided by the measured time).
+//! Physics speed of the stand scene: one physics step for each way of articulating the
+//! robot (same run, so the variants compare on the same machine load), and the whole
+//! `stand.toml` run (its real-time factor is 10.5 s divided by the measured time).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::path::Path;
 use trilimb::model::RobotModel;
 use trilimb::runner::{run, RunOptions};
-use trilimb::scenario::Scenario;
+use trilimb::scenario::{Articulation, Scenario};
 use trilimb::sim::Sim;
 
 fn load() -> (RobotModel, Scenario) {
@@ -17,8 +18,20 @@ fn load() -> (RobotModel, Scenario) {
 
 fn physics_step(c: &mut Criterion) {
     let (model, sc) = load();
-    let mut sim = Sim::new(&model, &sc);
-    c.bench_function("stand_physics_step", |b| b.iter(|| sim.step(&model)));
+    let mut g = c.benchmark_group("stand_physics_step");
+    for (name, art, iters) in [
+        ("multibody_it1", Articulation::Multibody, 1),
+        ("hybrid_it1", Articulation::Hybrid, 1),
+        ("impulse_it1", Articulation::Impulse, 1),
+        ("impulse_it4", Articulation::Impulse, 4),
+    ] {
+        let mut sc = sc.clone();
+        sc.sim.articulation = art;
+        sc.sim.solver_iterations = iters;
+        let mut sim = Sim::new(&model, &sc);
+        g.bench_function(name, |b| b.iter(|| sim.step(&model)));
+    }
+    g.finish();
 }
 
 fn stand_run(c: &mut Criterion) {

@@ -287,3 +287,32 @@ fn cup_reads_an_applied_moment() {
         "read {peel:.3} N·m for an applied 2 N·m"
     );
 }
+
+#[test]
+fn cup_attach_is_refused_when_misaligned() {
+    let (model, mut sc) = stand();
+    sc.robot.attached = Some(vec!["b".into(), "c".into()]);
+    sc.world.gravity = [0.0, 0.0, 0.0];
+    let mut sim = Sim::new(&model, &sc);
+    // Raise limb a's ankle by 2 mm (within the attach distance): off the floor, its sprung
+    // ankle turns the cup back toward the shank axis, 10 degrees from flush in this stance.
+    let base = sim.base_pose(&model);
+    let ankle =
+        sim.link_pose(model.limbs[0].cup_link).translation.vector + Vector3::new(0.0, 0.0, 0.002);
+    let local = base
+        .inverse_transform_point(&nalgebra::Point3::from(ankle))
+        .coords;
+    let l = &model.limbs[0];
+    let reference = l.worm.map(|j| sim.servos[j].command);
+    let q_leg = kin::leg_ik(&model, 0, &local, &reference).unwrap();
+    let mut q: Vec<f64> = (0..model.joints.len())
+        .map(|j| sim.servos[j].command)
+        .collect();
+    for (k, &j) in l.worm.iter().enumerate() {
+        q[j] = q_leg[k];
+    }
+    sim.command_worms(&model, &q);
+    steps(&mut sim, &model, 3000);
+    let why = sim.attach_check(&model, 0).unwrap_err();
+    assert!(why.contains("tilted"), "{why}");
+}

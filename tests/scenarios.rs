@@ -35,8 +35,10 @@ fn stand_holds_still_for_ten_seconds() {
 
 #[test]
 fn same_scenario_and_seed_give_identical_joint_trajectories() {
-    let a = run_bundled("stand");
-    let b = run_bundled("stand");
+    // step_floor exercises cups letting go and gripping, brakes and swings.
+    let a = run_bundled("step_floor");
+    let b = run_bundled("step_floor");
+    assert_eq!(a.events, b.events);
     assert_eq!(a.trajectory.len(), b.trajectory.len());
     for (x, y) in a.trajectory.iter().zip(&b.trajectory) {
         let xb: Vec<u64> = x.iter().map(|v| v.to_bits()).collect();

@@ -131,6 +131,9 @@ pub enum Articulation {
     /// One reduced-coordinate multibody: body, legs and ankles.
     #[default]
     Multibody,
+    /// A multibody of the body and the legs (worm joints); each passive ankle a ball
+    /// joint (impulse joint) to its cup, which is a rigid body of its own.
+    Hybrid,
     /// Every link its own rigid body, joined by impulse joints.
     Impulse,
 }

@@ -136,6 +136,11 @@ impl std::fmt::Display for EventKind {
 enum JointRef {
     Multibody(MultibodyJointHandle),
     Impulse(ImpulseJointHandle),
+    /// One axis (0 roll, 1 pitch, 2 yaw) of a limb's ankle ball joint (hybrid articulation).
+    Ball {
+        joint: ImpulseJointHandle,
+        axis: usize,
+    },
 }
 
 /// Servo state of one joint. Worm joints track `command` through a speed-limited
@@ -156,6 +161,9 @@ pub struct Servo {
     /// The motor parameters written to rapier last (pos, vel, k, d, max).
     written: [f32; 5],
 }
+
+/// A link's parent joint, parent link, joint origin (in the parent) and axis.
+type LinkJoint = (usize, usize, Isometry3<f64>, nalgebra::Unit<Vector3<f64>>);
 
 /// Measured state of a joint.
 #[derive(Debug, Clone, Copy, Default)]
@@ -180,6 +188,10 @@ pub struct Sim {
     joints: Vec<JointRef>,
     /// Joint frames (frame 1 on the parent, frame 2 on the child), for impulse readings.
     frames: Vec<(Isometry3<f64>, Isometry3<f64>)>,
+    /// Hybrid articulation: the cup link whose body carries this (small ankle) link.
+    merged_into: Vec<Option<usize>>,
+    /// Per link: its parent joint, the parent link, the joint origin and axis.
+    link_joint: Vec<Option<LinkJoint>>,
     /// Multibody articulation: each joint's offset in the generalised coordinates.
     mb_dof: Vec<Option<usize>>,
     pub servos: Vec<Servo>,
@@ -296,15 +308,39 @@ impl Sim {
         // Robot bodies at the start pose.
         let (base, q0) = Sim::start_pose(model, sc);
         let poses = kin::forward(model, &base, &q0);
-        let mut bodies = Vec::with_capacity(model.links.len());
-        for (li, link) in model.links.iter().enumerate() {
+        let hybrid = sc.sim.articulation == Articulation::Hybrid;
+        // Hybrid: the two small links between the ankle axes ride on the cup's body.
+        let mut merged_into: Vec<Option<usize>> = vec![None; model.links.len()];
+        if hybrid {
+            for l in &model.limbs {
+                for &j in &l.ankle[..2] {
+                    merged_into[model.joints[j].child] = Some(l.cup_link);
+                }
+            }
+        }
+        let mass_of = |li: usize, frame: &Isometry3<f64>| {
+            let link = &model.links[li];
             let inertia =
                 rapier3d::na::Matrix3::from_iterator(link.inertia.iter().map(|v| *v as f32));
-            let mprops = MassProperties::with_inertia_matrix(
+            MassProperties::with_inertia_matrix(
                 vec_to_glam(&link.com),
                 link.mass as f32,
                 glam_mat3(&inertia),
-            );
+            )
+            .transform_by(&pose_to_glam(frame))
+        };
+        let mut bodies = Vec::with_capacity(model.links.len());
+        for (li, link) in model.links.iter().enumerate() {
+            if merged_into[li].is_some() {
+                bodies.push(RigidBodyHandle::invalid());
+                continue;
+            }
+            let mut mprops = mass_of(li, &Isometry3::identity());
+            for (mi, m) in merged_into.iter().enumerate() {
+                if *m == Some(li) {
+                    mprops += mass_of(mi, &(poses[li].inverse() * poses[mi]));
+                }
+            }
             let rb = RigidBodyBuilder::dynamic()
                 .pose(pose_to_glam(&poses[li]))
                 .additional_mass_properties(mprops)
@@ -328,6 +364,11 @@ impl Sim {
                 );
             }
             bodies.push(h);
+        }
+        for (li, m) in merged_into.iter().enumerate() {
+            if let Some(cup) = m {
+                bodies[li] = bodies[*cup];
+            }
         }
 
         // Joints.
@@ -357,7 +398,7 @@ impl Sim {
                 braked: false,
                 written: [f32::NAN; 5],
             };
-            let spring = sc.sim.articulation == Articulation::Multibody;
+            let spring = sc.sim.articulation != Articulation::Impulse;
             let (pos, vel, k, d, max) = servo_params(model, j.drive, &servo, spring);
             let spring_ankle = spring;
             if !spring_ankle {
@@ -378,6 +419,29 @@ impl Sim {
                         .insert_multibody_joint(pb, cb, data)
                         .expect("the URDF tree was validated"),
                 ),
+                Articulation::Hybrid if j.drive == JointDrive::Worm => JointRef::Multibody(
+                    world
+                        .insert_multibody_joint(pb, cb, data)
+                        .expect("the URDF tree was validated"),
+                ),
+                Articulation::Hybrid => {
+                    let limb = &model.limbs[j.limb];
+                    let axis = limb.ankle.iter().position(|&a| a == ji).unwrap_or(0);
+                    let joint = if axis == 0 {
+                        let ball = ball_joint(model, j.limb, [0.0; 3], false);
+                        world.insert_impulse_joint(
+                            bodies[model.joints[limb.ankle[0]].parent],
+                            bodies[limb.cup_link],
+                            ball,
+                        )
+                    } else {
+                        match joints[limb.ankle[0]] {
+                            JointRef::Ball { joint, .. } => joint,
+                            _ => unreachable!("the roll axis comes first in tree order"),
+                        }
+                    };
+                    JointRef::Ball { joint, axis }
+                }
                 Articulation::Impulse => {
                     JointRef::Impulse(world.insert_impulse_joint(pb, cb, data))
                 }
@@ -387,7 +451,7 @@ impl Sim {
             servos.push(servo);
         }
         let mut mb_dof = vec![None; model.joints.len()];
-        if sc.sim.articulation == Articulation::Multibody {
+        if sc.sim.articulation != Articulation::Impulse {
             // Multibody links start at coordinate 0: displace them to the start angles.
             if let Some(link) = world
                 .multibody_joints
@@ -433,6 +497,17 @@ impl Sim {
             bodies,
             joints,
             frames,
+            merged_into,
+            link_joint: model
+                .links
+                .iter()
+                .map(|l| {
+                    l.parent_joint.map(|j| {
+                        let jt = &model.joints[j];
+                        (j, jt.parent, jt.origin, jt.axis)
+                    })
+                })
+                .collect(),
             mb_dof,
             servos,
             cups,
@@ -466,6 +541,16 @@ impl Sim {
 
     /// World pose of a link.
     pub fn link_pose(&self, link: usize) -> Isometry3<f64> {
+        if self.merged_into[link].is_some() {
+            // A small ankle link riding on the cup body: from its parent and its angle.
+            let (j, parent, origin, axis) =
+                self.link_joint[link].expect("merged links have a parent joint");
+            let JointRef::Ball { joint, axis: k } = self.joints[j] else {
+                unreachable!("merged links hang from ball-joint axes")
+            };
+            let q = self.ball_angles(joint)[k];
+            return self.link_pose(parent) * origin * UnitQuaternion::from_axis_angle(&axis, q);
+        }
         pose_to_na(self.world.bodies[self.bodies[link]].position())
     }
 
@@ -493,6 +578,20 @@ impl Sim {
                     link.joint().coords()[3] as f64,
                     mb.joint_velocity(link)[0] as f64,
                 )
+            }
+            JointRef::Ball { joint, axis } => {
+                let jt = self
+                    .world
+                    .impulse_joints
+                    .get(joint)
+                    .expect("ankle joint exists");
+                let f1 = pose_to_na(&jt.data.local_frame1);
+                let p1 =
+                    self.link_pose(model.joints[model.limbs[model.joints[j].limb].ankle[0]].parent);
+                let w1 = vec_to_na(self.world.bodies[jt.body1()].angvel());
+                let w2 = vec_to_na(self.world.bodies[jt.body2()].angvel());
+                let rel_w = (p1 * f1).rotation.inverse() * (w2 - w1);
+                (self.ball_angles(joint)[axis], rel_w[axis])
             }
             JointRef::Impulse(_) => {
                 let jt = &model.joints[j];
@@ -702,6 +801,8 @@ impl Sim {
                     set(&mut jt.data);
                 }
             }
+            // The ball joint's motors are set whole by `set_ball_brake`.
+            JointRef::Ball { .. } => {}
         }
     }
 
@@ -714,6 +815,9 @@ impl Sim {
             let was = self.servos[limb.ankle[0]].braked;
             if want == was {
                 continue;
+            }
+            if let JointRef::Ball { joint, .. } = self.joints[limb.ankle[0]] {
+                self.set_ball_brake(model, li, joint, want);
             }
             for &j in &limb.ankle {
                 let q = self.joint(model, j).q;
@@ -733,6 +837,53 @@ impl Sim {
                     EventKind::BrakeReleased { limb: name }
                 },
             });
+        }
+    }
+
+    /// Roll, pitch and yaw (rad) of a limb's ankle ball joint: the cup's rotation relative
+    /// to the shank's ankle frame, decomposed in the URDF's axis order (x, then y, then z).
+    fn ball_angles(&self, joint: ImpulseJointHandle) -> [f64; 3] {
+        let jt = self
+            .world
+            .impulse_joints
+            .get(joint)
+            .expect("ankle joint exists");
+        let p1 = pose_to_na(self.world.bodies[jt.body1()].position());
+        let p2 = pose_to_na(self.world.bodies[jt.body2()].position());
+        let rel = (p1 * pose_to_na(&jt.data.local_frame1)).rotation.inverse() * p2.rotation;
+        xyz_angles(&rel)
+    }
+
+    /// Brakes (or frees) an ankle ball joint: braked, stiff angular motors hold the angles
+    /// it has now, in rapier's own per-axis measure (2·asin of the relative rotation's
+    /// vector part), so that engaging causes no jump; free, it is spring-centred at zero.
+    fn set_ball_brake(
+        &mut self,
+        model: &RobotModel,
+        limb: usize,
+        joint: ImpulseJointHandle,
+        on: bool,
+    ) {
+        let jt = self
+            .world
+            .impulse_joints
+            .get(joint)
+            .expect("ankle joint exists");
+        let p1 = pose_to_na(self.world.bodies[jt.body1()].position());
+        let p2 = pose_to_na(self.world.bodies[jt.body2()].position());
+        let f1 = pose_to_na(&jt.data.local_frame1);
+        let rel = (p1 * f1).rotation.inverse() * p2.rotation;
+        let q = rel.quaternion();
+        let sign = if q.w < 0.0 { -1.0 } else { 1.0 };
+        let measure = |v: f64| 2.0 * (sign * v).clamp(-1.0, 1.0).asin();
+        let hold = if on {
+            [measure(q.i), measure(q.j), measure(q.k)]
+        } else {
+            [0.0; 3]
+        };
+        let data = ball_joint(model, limb, hold, on);
+        if let Some(jt) = self.world.impulse_joints.get_mut(joint, true) {
+            jt.data = data;
         }
     }
 
@@ -1003,6 +1154,45 @@ fn servo_params(
             }
         }
     }
+}
+
+/// A limb's ankle as one ball joint between shank and cup (hybrid articulation): frame 1
+/// at the ankle centre in the shank frame, frame 2 the cup frame. Its angular motors hold
+/// `targets` (rapier's per-axis measure): springs at zero while free, stiff while braked.
+fn ball_joint(model: &RobotModel, limb: usize, targets: [f64; 3], braked: bool) -> GenericJoint {
+    let l = &model.limbs[limb];
+    let a = model.ankle;
+    let f1 = model.joints[l.ankle[0]].origin;
+    let mut b = GenericJointBuilder::new(JointAxesMask::LIN_AXES)
+        .local_frame1(pose_to_glam(&f1))
+        .contacts_enabled(false);
+    let (k, d) = if braked {
+        (a.brake_stiffness, a.brake_damping)
+    } else {
+        (a.stiffness, a.damping)
+    };
+    for (i, axis) in [JointAxis::AngX, JointAxis::AngY, JointAxis::AngZ]
+        .into_iter()
+        .enumerate()
+    {
+        let jt = &model.joints[l.ankle[i]];
+        b = b
+            .motor_model(axis, MotorModel::ForceBased)
+            .motor_position(axis, targets[i] as f32, k as f32, d as f32)
+            .motor_max_force(axis, a.brake_torque as f32)
+            .limits(axis, [jt.lower as f32, jt.upper as f32]);
+    }
+    b.build()
+}
+
+/// Angles (x, y, z) with `r = Rx(x)·Ry(y)·Rz(z)` (rad).
+fn xyz_angles(r: &UnitQuaternion<f64>) -> [f64; 3] {
+    let m = r.to_rotation_matrix();
+    let m = m.matrix();
+    let y = m[(0, 2)].clamp(-1.0, 1.0).asin();
+    let x = (-m[(1, 2)]).atan2(m[(2, 2)]);
+    let z = (-m[(0, 1)]).atan2(m[(0, 0)]);
+    [x, y, z]
 }
 
 fn model_worm_armature(
