@@ -5,7 +5,8 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::path::Path;
 use trilimb::model::RobotModel;
-use trilimb::runner::{run, RunOptions};
+use trilimb::record::Recorder;
+use trilimb::runner::{run, run_observed, RunOptions};
 use trilimb::scenario::{Articulation, Scenario};
 use trilimb::sim::Sim;
 
@@ -41,6 +42,17 @@ fn stand_run(c: &mut Criterion) {
     g.bench_function("stand_toml_10_5s", |b| {
         b.iter(|| run(&model, &sc, &RunOptions::default()))
     });
+    // The same run recorded to MCAP: the difference is the cost of recording.
+    let path = std::env::temp_dir().join(format!("trilimb-bench-{}.mcap", std::process::id()));
+    g.bench_function("stand_toml_10_5s_recorded", |b| {
+        b.iter(|| {
+            let mut rec = Recorder::create(&path, "bench".into()).expect("temp file");
+            let r = run_observed(&model, &sc, &RunOptions::default(), &mut rec);
+            rec.close().expect("recording closes");
+            r
+        })
+    });
+    let _ = std::fs::remove_file(&path);
     g.finish();
 }
 

@@ -10,6 +10,7 @@ pub mod error;
 pub mod kin;
 pub mod model;
 pub mod plan;
+pub mod record;
 pub mod runner;
 pub mod scenario;
 pub mod sim;

@@ -18,7 +18,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
-    /// Run one scenario and judge it: exit 0 pass, 1 fail, 2 bad input.
+    /// Run one scenario, judge it and record it: exit 0 pass, 1 fail, 2 bad input.
     Run {
         /// Scenario file (worlds/*.toml).
         scenario: PathBuf,
@@ -28,6 +28,19 @@ enum Cmd {
         /// No progress on stderr.
         #[arg(long, short)]
         quiet: bool,
+        /// Where to write the MCAP log (default logs/<scenario>-s<seed>.mcap).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Do not record.
+        #[arg(long)]
+        no_record: bool,
+    },
+    /// Summarise a recorded MCAP log.
+    Inspect {
+        log: PathBuf,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
     },
 }
 
@@ -39,11 +52,22 @@ fn main() -> ExitCode {
             return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
         }
     };
-    match cli.command {
+    let code = match cli.command {
         Cmd::Run {
             scenario,
             seed,
             quiet,
-        } => ExitCode::from(trilimb::cli::run(&scenario, seed, !quiet)),
-    }
+            out,
+            no_record,
+        } => trilimb::cli::run(&trilimb::cli::RunArgs {
+            scenario,
+            seed,
+            progress: !quiet,
+            out,
+            record: !no_record,
+            command_line: std::env::args().collect::<Vec<_>>().join(" "),
+        }),
+        Cmd::Inspect { log, json } => trilimb::cli::inspect(&log, json),
+    };
+    ExitCode::from(code)
 }

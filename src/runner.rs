@@ -8,6 +8,7 @@ use crate::plan::{
 use crate::scenario::Scenario;
 use crate::sim::{CupState, Event, EventKind, Sim};
 use crate::verdict::{judge, Metrics, Status, Verdict};
+
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -38,6 +39,37 @@ pub struct RunResult {
     pub wall_time: f64,
 }
 
+/// Watches a run from outside: the recorder is one. Called at the start, at every
+/// control tick (after the planner's command is applied), for every event, and at the end.
+pub trait RunObserver {
+    fn start(&mut self, model: &RobotModel, sc: &Scenario, sim: &Sim, seed: u64);
+    fn tick(&mut self, tick: &Tick);
+    fn event(&mut self, event: &Event);
+    fn finish(&mut self, verdict: &Verdict, metrics: &Metrics, time: f64);
+}
+
+/// One control tick, as an observer sees it.
+pub struct Tick<'a> {
+    /// s
+    pub time: f64,
+    pub model: &'a RobotModel,
+    pub sim: &'a Sim,
+    /// Measured joint angles (rad), model joint order.
+    pub q: &'a [f64],
+    pub command: &'a Command,
+    pub perceived: &'a [PerceivedObstacle],
+}
+
+/// An observer that does nothing.
+pub struct NoObserver;
+
+impl RunObserver for NoObserver {
+    fn start(&mut self, _: &RobotModel, _: &Scenario, _: &Sim, _: u64) {}
+    fn tick(&mut self, _: &Tick) {}
+    fn event(&mut self, _: &Event) {}
+    fn finish(&mut self, _: &Verdict, _: &Metrics, _: f64) {}
+}
+
 /// The planner a scenario names.
 pub fn make_planner(sc: &Scenario) -> Box<dyn Planner> {
     // Validation admits only the planners listed here.
@@ -46,6 +78,16 @@ pub fn make_planner(sc: &Scenario) -> Box<dyn Planner> {
 
 /// Runs a loaded scenario on a loaded model.
 pub fn run(model: &RobotModel, sc: &Scenario, opts: &RunOptions) -> RunResult {
+    run_observed(model, sc, opts, &mut NoObserver)
+}
+
+/// Runs a loaded scenario, reporting to `observer` as it goes.
+pub fn run_observed(
+    model: &RobotModel,
+    sc: &Scenario,
+    opts: &RunOptions,
+    observer: &mut dyn RunObserver,
+) -> RunResult {
     let wall = std::time::Instant::now();
     let seed = opts.seed.unwrap_or(sc.seed);
     // The one RNG of the run; the scripted planner draws nothing from it, later planners do.
@@ -64,6 +106,8 @@ pub fn run(model: &RobotModel, sc: &Scenario, opts: &RunOptions) -> RunResult {
     let mut q = vec![0.0; model.joints.len()];
     let mut stopped = None;
     let mut last_progress = 0u64;
+    let mut notified = 0usize;
+    observer.start(model, sc, &sim, seed);
 
     for step in 0..total_steps {
         if step % control_every == 0 {
@@ -137,6 +181,7 @@ pub fn run(model: &RobotModel, sc: &Scenario, opts: &RunOptions) -> RunResult {
                 up,
             };
             let cmd: Command = planner.tick(model, &obs);
+            let tick_cmd = cmd.clone();
             if let Some(pb) = cmd.planned_base {
                 let d = (base.translation.vector - pb.translation.vector).norm();
                 metrics.max_body_drift = metrics.max_body_drift.max(d);
@@ -172,6 +217,17 @@ pub fn run(model: &RobotModel, sc: &Scenario, opts: &RunOptions) -> RunResult {
                 metrics.task_failure = cmd.failed.clone();
             }
             trajectory.push(q.clone());
+            for e in &events[notified..] {
+                observer.event(e);
+            }
+            observer.tick(&Tick {
+                time: t,
+                model,
+                sim: &sim,
+                q: &q,
+                command: &tick_cmd,
+                perceived: &perceived,
+            });
             if opts.progress && step - last_progress >= (1.0 / sc.sim.dt) as u64 {
                 last_progress = step;
                 eprintln!(
@@ -185,8 +241,10 @@ pub fn run(model: &RobotModel, sc: &Scenario, opts: &RunOptions) -> RunResult {
             if opts.progress {
                 eprintln!("[{:7.3} s] {}", e.time, e.kind);
             }
+            observer.event(&e);
             events.push(e);
         }
+        notified = events.len();
         if sim.diverged.is_some() {
             break;
         }
@@ -247,6 +305,7 @@ pub fn run(model: &RobotModel, sc: &Scenario, opts: &RunOptions) -> RunResult {
         sim.diverged.as_deref(),
         stopped,
     );
+    observer.finish(&verdict, &metrics, sim.time());
     RunResult {
         verdict,
         metrics,

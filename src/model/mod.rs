@@ -510,15 +510,21 @@ fn build(
             .into());
         }
     }
-    // Tree order from the root; anything not reached sits on a loop.
+    // Tree order from the root, keeping the URDF's own order where it already has every
+    // parent before its children; anything never reached sits on a loop.
     let mut order: Vec<usize> = Vec::with_capacity(raw.len());
-    let mut frontier = vec![root];
-    while let Some(link) = frontier.pop() {
+    let mut reached = vec![false; links.len()];
+    reached[root] = true;
+    loop {
+        let before = order.len();
         for (ji, j) in raw.iter().enumerate() {
-            if j.parent == link {
+            if !order.contains(&ji) && reached[j.parent] {
                 order.push(ji);
-                frontier.push(j.child);
+                reached[j.child] = true;
             }
+        }
+        if order.len() == before {
+            break;
         }
     }
     if order.len() != raw.len() {

@@ -1086,6 +1086,39 @@ impl Sim {
         }
     }
 
+    /// The smallest distance (m) between a robot collider and a present obstacle, with
+    /// the link and the obstacle; `None` when no obstacle is present. Negative distances
+    /// are not reported by parry: touching or penetrating reads 0.
+    pub fn clearance(&self, model: &RobotModel) -> Option<(f64, usize, usize)> {
+        let mut best: Option<(f64, usize, usize)> = None;
+        for (oi, o) in self.obstacles.iter().enumerate() {
+            let Some(ob) = o.body else { continue };
+            for &oc in self.world.bodies[ob].colliders() {
+                let oc = &self.world.colliders[oc];
+                for (li, h) in self.bodies.iter().enumerate() {
+                    if self.merged_into[li].is_some() || model.links[li].collision.is_empty() {
+                        continue;
+                    }
+                    for &rc in self.world.bodies[*h].colliders() {
+                        let rc = &self.world.colliders[rc];
+                        if let Ok(d) = rapier3d::parry::query::distance(
+                            rc.position(),
+                            rc.shape(),
+                            oc.position(),
+                            oc.shape(),
+                        ) {
+                            let d = d.distance as f64;
+                            if best.is_none_or(|b| d < b.0) {
+                                best = Some((d, li, oi));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        best
+    }
+
     /// Measured base pose (world).
     pub fn base_pose(&self, model: &RobotModel) -> Isometry3<f64> {
         self.link_pose(model.root)

@@ -1,0 +1,354 @@
+//! Recordings read back with the mcap crate: channels, schemas, counts, times, schema
+//! validity of every message, the verdict, and files finished on failure, blow-up and
+//! interruption.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_trilimb")
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("trilimb-rec-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Writes a scenario into `dir` (models resolved against the repository).
+fn scenario(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(format!("{name}.toml"));
+    let models = root().join("models").display().to_string();
+    std::fs::write(&p, text.replace("../models", &models)).unwrap();
+    p
+}
+
+fn run(scenario: &Path, out: &Path) -> (i32, String) {
+    let o = Command::new(bin())
+        .args(["run", "-q"])
+        .arg(scenario)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).to_string(),
+    )
+}
+
+struct Msg {
+    topic: String,
+    schema_name: String,
+    log_time: u64,
+    publish_time: u64,
+    data: Vec<u8>,
+}
+
+/// Topic to (schema name, schema bytes).
+type Schemas = HashMap<String, (String, Vec<u8>)>;
+
+fn read(path: &Path) -> (Vec<Msg>, Schemas) {
+    let bytes = std::fs::read(path).unwrap();
+    let summary = mcap::read::Summary::read(&bytes)
+        .unwrap()
+        .expect("the file has a summary: it was finished");
+    assert!(summary.stats.is_some(), "statistics are written");
+    assert!(
+        !summary.chunk_indexes.is_empty(),
+        "chunk indexes are written"
+    );
+    let mut schemas = HashMap::new();
+    for ch in summary.channels.values() {
+        let s = ch.schema.as_ref().expect("every channel has a schema");
+        assert_eq!(s.encoding, "jsonschema");
+        assert_eq!(ch.message_encoding, "json");
+        schemas.insert(ch.topic.clone(), (s.name.clone(), s.data.to_vec()));
+    }
+    let mut out = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        out.push(Msg {
+            topic: m.channel.topic.clone(),
+            schema_name: m.channel.schema.as_ref().unwrap().name.clone(),
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+            data: m.data.to_vec(),
+        });
+    }
+    (out, schemas)
+}
+
+fn verdict(msgs: &[Msg]) -> serde_json::Value {
+    let v: Vec<&Msg> = msgs.iter().filter(|m| m.topic == "/verdict").collect();
+    assert_eq!(v.len(), 1, "exactly one verdict");
+    serde_json::from_slice(&v[0].data).unwrap()
+}
+
+#[test]
+fn recording_has_the_channels_schemas_and_valid_messages() {
+    let d = tmp("full");
+    let out = d.join("obstacle_schedule.mcap");
+    let (code, stdout) = run(&root().join("worlds/obstacle_schedule.toml"), &out);
+    assert_eq!(code, 0, "{stdout}");
+    assert!(
+        stdout.contains(&format!("log: {}", out.display())),
+        "{stdout}"
+    );
+    let (msgs, schemas) = read(&out);
+    let expected: BTreeMap<&str, &str> = BTreeMap::from([
+        ("/tf", "foxglove.FrameTransforms"),
+        ("/scene", "foxglove.SceneUpdate"),
+        ("/robot_description", "std_msgs/String"),
+        ("/events", "foxglove.Log"),
+        ("/joint_states", "trilimb.JointStates"),
+        ("/cups", "trilimb.Cups"),
+        ("/clearance", "trilimb.Clearance"),
+        ("/plan", "foxglove.PosesInFrame"),
+        ("/verdict", "trilimb.Verdict"),
+    ]);
+    let got: BTreeMap<&str, &str> = schemas
+        .iter()
+        .map(|(t, (n, _))| (t.as_str(), n.as_str()))
+        .collect();
+    assert_eq!(got, expected);
+    // One /tf per control tick: 6 s at 100 Hz.
+    assert_eq!(msgs.iter().filter(|m| m.topic == "/tf").count(), 600);
+    assert_eq!(
+        msgs.iter()
+            .filter(|m| m.topic == "/robot_description")
+            .count(),
+        1
+    );
+    // Times: log = publish, monotonic per channel.
+    let mut last: HashMap<&str, u64> = HashMap::new();
+    for m in &msgs {
+        assert_eq!(m.log_time, m.publish_time);
+        let l = last.entry(m.topic.as_str()).or_insert(0);
+        assert!(m.log_time >= *l, "{} goes back in time", m.topic);
+        *l = m.log_time;
+    }
+    // Every message validates against its channel's embedded schema.
+    let mut validators = HashMap::new();
+    for (t, (_, s)) in &schemas {
+        let schema: serde_json::Value = serde_json::from_slice(s).unwrap();
+        validators.insert(t.clone(), jsonschema::validator_for(&schema).unwrap());
+    }
+    for m in &msgs {
+        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        let val = &validators[&m.topic];
+        if let Err(e) = val.validate(&v) {
+            panic!("{} ({}) message invalid: {e}\n{v}", m.topic, m.schema_name);
+        }
+    }
+    // Obstacles appear and vanish in the scene; each perception and spawn is logged.
+    let events: Vec<String> = msgs
+        .iter()
+        .filter(|m| m.topic == "/events")
+        .map(|m| {
+            serde_json::from_slice::<serde_json::Value>(&m.data).unwrap()["message"]
+                .as_str()
+                .unwrap()
+                .to_string()
+        })
+        .collect();
+    for name in ["sphere_over", "box_side", "capsule_passing"] {
+        assert!(
+            events
+                .iter()
+                .any(|e| e == &format!("obstacle '{name}' spawned")),
+            "{events:?}"
+        );
+        assert!(
+            events
+                .iter()
+                .any(|e| e == &format!("obstacle '{name}' perceived")),
+            "{events:?}"
+        );
+    }
+    let deletions: usize = msgs
+        .iter()
+        .filter(|m| m.topic == "/scene")
+        .map(|m| {
+            serde_json::from_slice::<serde_json::Value>(&m.data).unwrap()["deletions"]
+                .as_array()
+                .unwrap()
+                .len()
+        })
+        .sum();
+    assert_eq!(deletions, 3);
+    assert_eq!(verdict(&msgs)["status"], "pass");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn the_logged_verdict_is_the_cli_verdict_on_a_failing_run() {
+    let d = tmp("fail");
+    let text = std::fs::read_to_string(root().join("worlds/stand.toml"))
+        .unwrap()
+        .replace("max_body_drift = 0.001", "max_body_drift = 0.000000001")
+        .replace("duration = 10.5", "duration = 1.5")
+        .replace("duration = 10.0", "duration = 1.0");
+    let sc = scenario(&d, "strict", &text);
+    let out = d.join("strict.mcap");
+    let (code, stdout) = run(&sc, &out);
+    assert_eq!(code, 1, "{stdout}");
+    assert!(stdout.starts_with("FAIL"), "{stdout}");
+    let (msgs, _) = read(&out);
+    let v = verdict(&msgs);
+    assert_eq!(v["status"], "fail");
+    let failed: Vec<&str> = v["criteria"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["passed"] == false)
+        .map(|c| c["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(failed, ["max_body_drift"]);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_blown_up_run_still_leaves_a_finished_log_with_its_verdict() {
+    let d = tmp("diverge");
+    // A box driven through the robot at 2 km/s flings the links past any sane speed.
+    let text = std::fs::read_to_string(root().join("worlds/stand.toml")).unwrap().replace("duration = 10.5", "duration = 2.0").replace("duration = 10.0", "duration = 1.5")
+        + "\n[[obstacle]]\nname = \"bullet\"\nshape = \"box\"\nsize = [0.3, 0.3, 0.3]\nspawn = 0.5\nxyz = [-20.0, 0.0, 0.1]\npath = [{ t = 0.0, xyz = [-20.0, 0.0, 0.1] }, { t = 0.02, xyz = [20.0, 0.0, 0.1] }]\n";
+    let sc = scenario(&d, "bullet", &text);
+    let out = d.join("bullet.mcap");
+    let (code, stdout) = run(&sc, &out);
+    assert_eq!(code, 1, "{stdout}");
+    assert!(stdout.contains("physics_diverged"), "{stdout}");
+    let (msgs, _) = read(&out);
+    assert_eq!(verdict(&msgs)["status"], "physics_diverged");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[cfg(unix)]
+#[test]
+fn an_interrupted_run_finishes_its_log_with_the_verdict_interrupted() {
+    let d = tmp("sigint");
+    let text = std::fs::read_to_string(root().join("worlds/stand.toml"))
+        .unwrap()
+        .replace("duration = 10.5", "duration = 600.0")
+        .replace("duration = 10.0", "duration = 599.0");
+    let sc = scenario(&d, "long", &text);
+    let out = d.join("long.mcap");
+    let child = Command::new(bin())
+        .args(["run", "-q"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(&out)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let pid = child.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-INT", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let o = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{stdout}");
+    assert!(stdout.starts_with("INTERRUPTED"), "{stdout}");
+    let (msgs, _) = read(&out);
+    assert_eq!(verdict(&msgs)["status"], "interrupted");
+    assert!(msgs.iter().filter(|m| m.topic == "/tf").count() > 10);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn two_recordings_of_the_same_scenario_and_seed_hold_identical_messages() {
+    let d = tmp("det");
+    let a = d.join("a.mcap");
+    let b = d.join("b.mcap");
+    assert_eq!(run(&root().join("worlds/step_floor.toml"), &a).0, 0);
+    assert_eq!(run(&root().join("worlds/step_floor.toml"), &b).0, 0);
+    let (ma, _) = read(&a);
+    let (mb, _) = read(&b);
+    assert_eq!(ma.len(), mb.len());
+    for (x, y) in ma.iter().zip(&mb) {
+        assert_eq!((&x.topic, x.log_time), (&y.topic, y.log_time));
+        assert!(x.data == y.data, "{} at {} differs", x.topic, x.log_time);
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn no_record_writes_no_file_and_bad_input_leaves_no_log() {
+    let d = tmp("none");
+    let out = d.join("x.mcap");
+    let o = Command::new(bin())
+        .args(["run", "-q", "--no-record"])
+        .arg(root().join("worlds/overload.toml"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0));
+    assert!(!out.exists());
+    let bad = scenario(
+        &d,
+        "bad",
+        &std::fs::read_to_string(root().join("worlds/stand.toml"))
+            .unwrap()
+            .replace("seed = 1", "seed = \"one\""),
+    );
+    let (code, _) = run(&bad, &out);
+    assert_eq!(code, 2);
+    assert!(!out.exists(), "bad input left a log behind");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn inspect_reports_channels_metadata_attachments_and_verdict() {
+    let d = tmp("inspect");
+    let out = d.join("overload.mcap");
+    assert_eq!(run(&root().join("worlds/overload.toml"), &out).0, 0);
+    let o = Command::new(bin())
+        .arg("inspect")
+        .arg(&out)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0));
+    let rep: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(rep["finished"], true);
+    assert_eq!(rep["metadata"]["trilimb"]["scenario"], "overload");
+    assert_eq!(rep["metadata"]["trilimb"]["seed"], "1");
+    let att: Vec<&str> = rep["attachments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a[0].as_str().unwrap())
+        .collect();
+    assert_eq!(att, ["overload.toml", "three_limb.urdf", "three_limb.toml"]);
+    assert_eq!(rep["verdict"]["status"], "pass");
+    let tf = rep["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["topic"] == "/tf")
+        .unwrap();
+    assert_eq!(tf["messages"], 300);
+    let text = Command::new(bin())
+        .arg("inspect")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&text.stdout).contains("verdict: pass"));
+    let not_mcap = Command::new(bin())
+        .arg("inspect")
+        .arg(root().join("README.md"))
+        .output()
+        .unwrap();
+    assert_eq!(not_mcap.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&d);
+}
