@@ -232,7 +232,18 @@ fn a_blown_up_run_still_leaves_a_finished_log_with_its_verdict() {
 #[cfg(unix)]
 #[test]
 fn an_interrupted_run_finishes_its_log_with_the_verdict_interrupted() {
-    let d = tmp("sigint");
+    interrupted_by("INT");
+}
+
+#[cfg(unix)]
+#[test]
+fn a_terminated_run_finishes_its_log_with_the_verdict_interrupted() {
+    interrupted_by("TERM");
+}
+
+#[cfg(unix)]
+fn interrupted_by(signal: &str) {
+    let d = tmp(&format!("sig{signal}"));
     let text = std::fs::read_to_string(root().join("worlds/stand.toml"))
         .unwrap()
         .replace("duration = 10.5", "duration = 600.0")
