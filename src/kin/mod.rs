@@ -1,6 +1,8 @@
 //! Forward kinematics, closed-form leg inverse kinematics, stance IK and the centre
 //! of mass, on the immutable [`RobotModel`]. Pure nalgebra, no physics.
 
+pub mod check;
+
 use crate::model::{LinkId, RobotModel};
 use nalgebra::{Isometry3, Point3, Vector3};
 

@@ -1,0 +1,64 @@
+//! Forward kinematics of every link plus the validity/clearance check against 10 and
+//! 1,000 known obstacles (parry BVH), per configuration.
+
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use std::path::Path;
+use trilimb::kin::check::{obstacle_shape, Checker, Environment, KnownObstacle};
+use trilimb::model::{RobotModel, ShapeKind};
+use trilimb::scenario::Scenario;
+use trilimb::sim::Sim;
+
+fn env(n: usize) -> Environment {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let obstacles = (0..n)
+        .map(|i| {
+            let at = Vector3::new(
+                rng.random_range(-2.0..2.0),
+                rng.random_range(-2.0..2.0),
+                rng.random_range(0.3..2.0),
+            );
+            let kind = if i % 2 == 0 {
+                ShapeKind::Sphere {
+                    radius: rng.random_range(0.01..0.05),
+                }
+            } else {
+                ShapeKind::Box {
+                    half: Vector3::new(0.03, 0.02, 0.04),
+                }
+            };
+            KnownObstacle {
+                name: format!("o{i}"),
+                shape: obstacle_shape(&kind),
+                pose: Isometry3::from_parts(
+                    Translation3::from(at),
+                    UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3),
+                ),
+            }
+        })
+        .collect();
+    Environment::new(vec![(Vector3::z(), Vector3::zeros())], obstacles)
+}
+
+fn fk_and_clearance(c: &mut Criterion) {
+    let sc = Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/stand.toml"))
+        .expect("stand.toml");
+    let model = RobotModel::load(&sc.model_path).expect("model");
+    let (base, q) = Sim::start_pose(&model, &sc);
+    let checker = Checker::new(&model);
+    let mut g = c.benchmark_group("fk_and_check");
+    for n in [10, 1000] {
+        let e = env(n);
+        g.bench_function(format!("{n}_obstacles"), |b| {
+            b.iter(|| checker.check(black_box(&base), black_box(&q), &e))
+        });
+    }
+    g.bench_function("fk_only", |b| {
+        b.iter(|| trilimb::kin::forward(&model, black_box(&base), black_box(&q)))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, fk_and_clearance);
+criterion_main!(benches);
