@@ -35,6 +35,15 @@ enum Cmd {
         #[arg(long)]
         no_record: bool,
     },
+    /// Print the robot model, or with --fk the world pose of every link per configuration.
+    Model {
+        /// Sidecar file of the model.
+        #[arg(default_value = "models/three_limb.toml")]
+        model: PathBuf,
+        /// JSON list of {"name", "q": {joint: angle}, "base": {"xyz", "wxyz"}}.
+        #[arg(long)]
+        fk: Option<PathBuf>,
+    },
     /// Summarise a recorded MCAP log.
     Inspect {
         log: PathBuf,
@@ -68,6 +77,7 @@ fn main() -> ExitCode {
             command_line: std::env::args().collect::<Vec<_>>().join(" "),
         }),
         Cmd::Inspect { log, json } => trilimb::cli::inspect(&log, json),
+        Cmd::Model { model, fk } => trilimb::cli::model(&model, fk.as_deref()),
     };
     ExitCode::from(code)
 }

@@ -1,0 +1,69 @@
+//! `trilimb model` and `trilimb model --fk`.
+
+use std::process::Command;
+
+fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_trilimb")
+}
+
+#[test]
+fn model_prints_links_joints_and_total_mass() {
+    let o = Command::new(bin())
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .arg("model")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0));
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("total mass 7.700 kg"), "{s}");
+    assert!(
+        s.contains("a_hip_pitch") && s.contains("worm") && s.contains("pull-off 120 N"),
+        "{s}"
+    );
+}
+
+#[test]
+fn model_fk_gives_every_link_pose_per_configuration() {
+    let dir = std::env::temp_dir().join(format!("trilimb-fk-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("configs.json");
+    std::fs::write(&f, r#"[{"name": "zero"}, {"name": "up", "q": {"a_hip_pitch": 1.5707963267948966}, "base": {"xyz": [0, 0, 0.1], "wxyz": [1, 0, 0, 0]}}]"#).unwrap();
+    let o = Command::new(bin())
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["model", "--fk"])
+        .arg(&f)
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v.as_array().unwrap().len(), 2);
+    assert_eq!(v[0]["links"].as_object().unwrap().len(), 19);
+    let cup = &v[1]["links"]["a_cup"]["xyz"];
+    let got = [
+        cup[0].as_f64().unwrap(),
+        cup[1].as_f64().unwrap(),
+        cup[2].as_f64().unwrap(),
+    ];
+    for (g, e) in got.iter().zip([0.11, 0.0, 0.31]) {
+        assert!((g - e).abs() < 1e-9, "{got:?}");
+    }
+    std::fs::write(&f, r#"[{"name": "typo", "q": {"a_hip_pich": 0.1}}]"#).unwrap();
+    let o = Command::new(bin())
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["model", "--fk"])
+        .arg(&f)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("configs.json") && err.contains("a_hip_pich"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
