@@ -1,9 +1,11 @@
 //! One run: schedule → physics step → perception → planner → motor targets and cup
 //! commands, with a fixed physics step and a lower control rate; then the verdict.
 
+use crate::kin::check::{Checker, Environment, KnownObstacle};
 use crate::model::{JointDrive, RobotModel};
 use crate::plan::{
     script::ScriptPlanner, Command, CupCommand, CupView, Observation, PerceivedObstacle, Planner,
+    Problem, Status as PlanStatus, Termination,
 };
 use crate::scenario::Scenario;
 use crate::sim::{CupState, Event, EventKind, Sim};
@@ -70,6 +72,28 @@ impl RunObserver for NoObserver {
     fn finish(&mut self, _: &Verdict, _: &Metrics, _: f64) {}
 }
 
+/// Wall-clock budget of one solve (s).
+pub const PLAN_BUDGET: f64 = 5.0;
+
+/// What the planner may know of the world: the steel surfaces and the perceived obstacles.
+fn environment(sim: &Sim, perceived: &[PerceivedObstacle]) -> Environment {
+    let planes = sim.surfaces.iter().map(|s| (s.normal, s.point)).collect();
+    let obstacles = perceived
+        .iter()
+        .filter_map(|p| {
+            sim.obstacles
+                .iter()
+                .find(|o| o.spec.name == p.name)
+                .map(|o| KnownObstacle {
+                    name: p.name.clone(),
+                    shape: o.shape(),
+                    pose: p.pose,
+                })
+        })
+        .collect();
+    Environment::new(planes, obstacles)
+}
+
 /// The planner a scenario names.
 pub fn make_planner(sc: &Scenario) -> Box<dyn Planner> {
     // Validation admits only the planners listed here.
@@ -107,6 +131,8 @@ pub fn run_observed(
     let mut stopped = None;
     let mut last_progress = 0u64;
     let mut notified = 0usize;
+    let checker = Checker::new(model);
+    let mut planned_for: Vec<String> = Vec::new();
     observer.start(model, sc, &sim, seed);
 
     for step in 0..total_steps {
@@ -172,6 +198,8 @@ pub fn run_observed(
                 })
                 .collect();
             let base = sim.base_pose(model);
+            let known: Vec<&str> = perceived.iter().map(|p| p.name.as_str()).collect();
+            let replan = step == 0 || known != planned_for;
             let obs = Observation {
                 time: t,
                 base,
@@ -180,6 +208,38 @@ pub fn run_observed(
                 obstacles: &perceived,
                 up,
             };
+            if replan {
+                planned_for = perceived.iter().map(|p| p.name.clone()).collect();
+                let env = environment(&sim, &perceived);
+                let problem = Problem {
+                    model,
+                    checker: &checker,
+                    environment: &env,
+                    start: &obs,
+                };
+                let term = Termination::after(std::time::Duration::from_secs_f64(PLAN_BUDGET))
+                    .or_cancelled(opts.stop.clone().unwrap_or_default());
+                let sol = planner.solve(&problem, &term);
+                let e = Event {
+                    time: t,
+                    kind: EventKind::Planned {
+                        planner: planner.name().to_string(),
+                        status: format!("{:?}", sol.status).to_lowercase(),
+                        detail: sol.detail.clone(),
+                    },
+                };
+                if opts.progress {
+                    eprintln!("[{t:7.3} s] {}", e.kind);
+                }
+                events.push(e);
+                if matches!(sol.status, PlanStatus::Infeasible) && metrics.task_failure.is_none() {
+                    metrics.task_failure = Some(format!(
+                        "planner {}: infeasible: {}",
+                        planner.name(),
+                        sol.detail
+                    ));
+                }
+            }
             let cmd: Command = planner.tick(model, &obs);
             let tick_cmd = cmd.clone();
             if let Some(pb) = cmd.planned_base {

@@ -101,3 +101,31 @@ fn balanced_step_along_the_floor_reattaches_the_cup() {
         .count();
     assert_eq!(attached, 1, "cup a re-attached once");
 }
+
+#[test]
+fn a_script_with_an_unreachable_swing_is_infeasible_and_fails() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/step_floor.toml");
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("by = [0.0, 0.06, 0.0]", "by = [0.5, 0.0, 0.0]");
+    let sc = Scenario::parse(&path, text).unwrap();
+    let model = RobotModel::load(&sc.model_path).unwrap();
+    let r = run(&model, &sc, &RunOptions::default());
+    let planned = r.events.iter().find_map(|e| match &e.kind {
+        trilimb::sim::EventKind::Planned { status, detail, .. } => {
+            Some((status.clone(), detail.clone()))
+        }
+        _ => None,
+    });
+    let (status, detail) = planned.expect("the planner reported");
+    assert_eq!(status, "infeasible");
+    assert!(detail.contains("leg a cannot reach"), "{detail}");
+    assert!(!r.verdict.passed());
+    let c = r
+        .verdict
+        .criteria
+        .iter()
+        .find(|c| c.name == "task_complete")
+        .unwrap();
+    assert!(!c.passed && c.measured.contains("infeasible"), "{c:?}");
+}

@@ -3,8 +3,12 @@
 
 pub mod script;
 
+use crate::kin::check::{Checker, Environment};
 use crate::model::RobotModel;
 use nalgebra::{Isometry3, Vector3};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 /// What a cup looks like to the controller.
 #[derive(Debug, Clone)]
@@ -78,9 +82,96 @@ pub struct Command {
     pub failed: Option<String>,
 }
 
-/// A planner or controller that drives the robot.
+/// How a solve ended (OMPL's planner status).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// A plan that reaches the goal exactly.
+    Exact,
+    /// A plan that gets as near as the planner could.
+    Approximate,
+    /// The termination condition stopped the search first.
+    Timeout,
+    /// No plan exists for this problem (e.g. a goal out of reach).
+    Infeasible,
+}
+
+/// The outcome of [`Planner::solve`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solution {
+    pub status: Status,
+    /// In words: what was found, or why not.
+    pub detail: String,
+}
+
+/// When a solve must stop: a time budget and an outside cancellation flag.
+#[derive(Debug, Clone, Default)]
+pub struct Termination {
+    deadline: Option<Instant>,
+    cancel: Option<Arc<AtomicBool>>,
+}
+
+impl Termination {
+    /// Stops after `budget` of wall time.
+    pub fn after(budget: Duration) -> Termination {
+        Termination {
+            deadline: Some(Instant::now() + budget),
+            cancel: None,
+        }
+    }
+
+    /// Also stops when `flag` is raised.
+    pub fn or_cancelled(mut self, flag: Arc<AtomicBool>) -> Termination {
+        self.cancel = Some(flag);
+        self
+    }
+
+    pub fn should_stop(&self) -> bool {
+        self.deadline.is_some_and(|d| Instant::now() >= d)
+            || self
+                .cancel
+                .as_ref()
+                .is_some_and(|c| c.load(Ordering::Relaxed))
+    }
+}
+
+/// A declared planner parameter, so tools can list and set it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Param {
+    pub name: &'static str,
+    pub value: f64,
+    pub min: f64,
+    pub max: f64,
+    pub doc: &'static str,
+}
+
+/// A planning problem: the model, the shared checker, what is known of the world, and
+/// the current state. The goal is the planner's own (its task, set when it was made).
+pub struct Problem<'a> {
+    pub model: &'a RobotModel,
+    pub checker: &'a Checker<'a>,
+    pub environment: &'a Environment,
+    pub start: &'a Observation<'a>,
+}
+
+/// A planner: `solve` (re)plans from the current state under a termination condition;
+/// `tick` executes the plan, once per control tick. Every planner implements it, and the
+/// runner knows only this trait.
 pub trait Planner {
     fn name(&self) -> &str;
+    /// The planner's parameters.
+    fn params(&self) -> Vec<Param> {
+        Vec::new()
+    }
+    /// Sets a declared parameter.
+    fn set_param(&mut self, name: &str, _value: f64) -> Result<(), String> {
+        Err(format!(
+            "planner '{}' has no parameter '{name}'",
+            self.name()
+        ))
+    }
+    /// Plans (or re-plans, when the runner learns of a new obstacle) from `problem.start`.
+    fn solve(&mut self, problem: &Problem, termination: &Termination) -> Solution;
     /// Called once per control tick.
     fn tick(&mut self, model: &RobotModel, obs: &Observation) -> Command;
 }

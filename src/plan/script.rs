@@ -3,7 +3,9 @@
 //! (SPEC section 2: never joint-space interpolation of a closed chain); a swinging leg
 //! gets its targets from leg IK of its planned cup path.
 
-use super::{Command, CupCommand, Observation, Planner};
+use super::{
+    Command, CupCommand, Observation, Param, Planner, Problem, Solution, Status, Termination,
+};
 use crate::kin;
 use crate::model::RobotModel;
 use crate::scenario::Step;
@@ -86,6 +88,134 @@ impl ScriptPlanner {
 impl Planner for ScriptPlanner {
     fn name(&self) -> &str {
         "script"
+    }
+
+    fn params(&self) -> Vec<Param> {
+        vec![Param {
+            name: "press_depth",
+            value: PRESS_DEPTH,
+            min: 0.0,
+            max: 0.005,
+            doc: "m a cup is pressed past the surface while attaching (fixed)",
+        }]
+    }
+
+    /// Checks the script kinematically before it runs: the body pose after every step and
+    /// every swing's path (start, lifted, carried, set down) must be reachable by leg IK,
+    /// and every holding leg by stance IK. A script that cannot be executed is
+    /// `Infeasible`, naming the step and the leg.
+    fn solve(&mut self, problem: &Problem, termination: &Termination) -> Solution {
+        let (model, obs) = (problem.model, problem.start);
+        let mut base = obs.base;
+        let mut q = obs.q.to_vec();
+        let mut holding: Vec<bool> = obs.cups.iter().map(|c| c.holding()).collect();
+        let mut ankle: Vec<Vector3<f64>> = obs
+            .cups
+            .iter()
+            .map(|c| c.anchor_ankle.unwrap_or(c.ankle))
+            .collect();
+        let mut cups = obs.cups.to_vec();
+        // From the step in progress on: a re-plan checks what is left to do.
+        for (i, step) in self.steps.iter().enumerate().skip(self.index) {
+            if termination.should_stop() {
+                return Solution {
+                    status: Status::Timeout,
+                    detail: format!("stopped before checking step {i}"),
+                };
+            }
+            let mut views = obs.clone();
+            views.cups = &cups;
+            match step {
+                Step::ShiftBody {
+                    by, unload, margin, ..
+                } => {
+                    base = if let Some(b) = by {
+                        Isometry3::from_parts(
+                            Translation3::from(base.translation.vector + Vector3::from(*b)),
+                            base.rotation,
+                        )
+                    } else if let Some(u) = unload {
+                        balance_pose(model, &views, &base, Self::limb(model, u), *margin, &q)
+                    } else {
+                        centroid_pose(&views, &base)
+                    };
+                }
+                Step::Release { limb } => holding[Self::limb(model, limb)] = false,
+                Step::Swing { limb, by, lift, .. } => {
+                    let l = Self::limb(model, limb);
+                    let n = obs.up;
+                    let start = ankle[l];
+                    let goal = start + Vector3::from(*by);
+                    for (what, p) in [
+                        ("lifted", start + n * *lift),
+                        ("carried", goal + n * *lift),
+                        ("set down", goal),
+                    ] {
+                        let local = base.inverse_transform_point(&Point3::from(p)).coords;
+                        let reference = [
+                            q[model.limbs[l].worm[0]],
+                            q[model.limbs[l].worm[1]],
+                            q[model.limbs[l].worm[2]],
+                        ];
+                        match kin::leg_ik(model, l, &local, &reference) {
+                            Ok(s) => {
+                                for (&j, v) in model.limbs[l].worm.iter().zip(s) {
+                                    q[j] = v;
+                                }
+                            }
+                            Err(e) => return Solution { status: Status::Infeasible, detail: format!("step {i} ({}): leg {limb} cannot reach the {what} point: {e:?}", step_label(step)) },
+                        }
+                    }
+                    ankle[l] = goal;
+                }
+                Step::Attach { limb, .. } => {
+                    let l = Self::limb(model, limb);
+                    holding[l] = true;
+                    cups[l].state = "attached";
+                    cups[l].anchor_ankle = Some(ankle[l]);
+                    cups[l].anchor = Some(ankle[l] - obs.up * model.cup_geom.face_offset);
+                    cups[l].normal = Some(obs.up);
+                }
+                Step::Hold { .. } => {}
+            }
+            for (l, h) in holding.iter().enumerate() {
+                if !*h {
+                    if matches!(step, Step::Release { .. }) {
+                        cups[l].state = "free";
+                    }
+                    continue;
+                }
+                let reference = [
+                    q[model.limbs[l].worm[0]],
+                    q[model.limbs[l].worm[1]],
+                    q[model.limbs[l].worm[2]],
+                ];
+                match kin::stance_ik(model, l, &base, &ankle[l], &reference) {
+                    Ok(s) => {
+                        for (&j, v) in model.limbs[l].worm.iter().zip(s) {
+                            q[j] = v;
+                        }
+                    }
+                    Err(e) => {
+                        return Solution {
+                            status: Status::Infeasible,
+                            detail: format!(
+                                "step {i} ({}): stance leg {} cannot hold the body pose: {e:?}",
+                                step_label(step),
+                                model.limbs[l].name
+                            ),
+                        }
+                    }
+                }
+            }
+        }
+        Solution {
+            status: Status::Exact,
+            detail: format!(
+                "{} steps left, every pose reachable",
+                self.steps.len() - self.index.min(self.steps.len())
+            ),
+        }
     }
 
     fn tick(&mut self, model: &RobotModel, obs: &Observation) -> Command {

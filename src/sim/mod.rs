@@ -91,6 +91,12 @@ pub enum EventKind {
     Phase {
         label: String,
     },
+    /// A planner's solve ended.
+    Planned {
+        planner: String,
+        status: String,
+        detail: String,
+    },
 }
 
 impl std::fmt::Display for EventKind {
@@ -128,6 +134,11 @@ impl std::fmt::Display for EventKind {
             }
             EventKind::PhysicsDiverged { reason } => write!(f, "physics diverged: {reason}"),
             EventKind::Phase { label } => write!(f, "phase: {label}"),
+            EventKind::Planned {
+                planner,
+                status,
+                detail,
+            } => write!(f, "planner {planner}: {status} ({detail})"),
         }
     }
 }
