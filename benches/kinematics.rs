@@ -61,4 +61,27 @@ fn fk_and_clearance(c: &mut Criterion) {
 }
 
 criterion_group!(benches, fk_and_clearance);
-criterion_main!(benches);
+
+fn ga_phase(c: &mut Criterion) {
+    use trilimb::plan::progressive_ga::{plan_phase, GaParams, ReachTask};
+    let sc = Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/stand.toml"))
+        .expect("stand.toml");
+    let model = RobotModel::load(&sc.model_path).expect("model");
+    let (base, q) = Sim::start_pose(&model, &sc);
+    let task = ReachTask {
+        limb: 0,
+        target: Vector3::new(0.17, 0.03, 0.12),
+        tolerance: 0.005,
+        balance_margin: 0.06,
+        planes: vec![(Vector3::z(), Vector3::zeros())],
+        support: None,
+    };
+    let params = GaParams::default();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    c.bench_function("progressive_ga_phase_pop50_gen30_m10", |b| {
+        b.iter(|| plan_phase(&model, &task, &params, &base, &q, 0, &mut rng))
+    });
+}
+
+criterion_group!(ga_benches, ga_phase);
+criterion_main!(benches, ga_benches);

@@ -3,6 +3,7 @@
 
 use crate::kin::check::{Checker, Environment, KnownObstacle};
 use crate::model::{JointDrive, RobotModel};
+use crate::plan::progressive_ga::{ProgressiveGa, ReachTask};
 use crate::plan::{
     script::ScriptPlanner, Command, CupCommand, CupView, Observation, PerceivedObstacle, Planner,
     Problem, Status as PlanStatus, Termination,
@@ -95,9 +96,27 @@ fn environment(sim: &Sim, perceived: &[PerceivedObstacle]) -> Environment {
 }
 
 /// The planner a scenario names.
-pub fn make_planner(sc: &Scenario) -> Box<dyn Planner> {
-    // Validation admits only the planners listed here.
-    Box::new(ScriptPlanner::new(sc.task.step.clone()))
+pub fn make_planner(model: &RobotModel, sc: &Scenario, seed: u64) -> Box<dyn Planner> {
+    match (sc.task.planner.as_str(), &sc.task.reach) {
+        ("progressive_ga", Some(r)) => {
+            let task = ReachTask {
+                limb: model.limb_id(&r.limb).unwrap_or(0),
+                target: Vector3::from(r.target),
+                tolerance: r.tolerance,
+                balance_margin: r.balance_margin,
+                planes: Vec::new(),
+                support: None,
+            };
+            Box::new(ProgressiveGa::new(
+                model,
+                task,
+                sc.task.ga.unwrap_or_default(),
+                seed,
+            ))
+        }
+        // Validation admits only the planners listed here.
+        _ => Box::new(ScriptPlanner::new(sc.task.step.clone())),
+    }
 }
 
 /// Runs a loaded scenario on a loaded model.
@@ -117,13 +136,17 @@ pub fn run_observed(
     // The one RNG of the run; the scripted planner draws nothing from it, later planners do.
     let _rng = ChaCha8Rng::seed_from_u64(seed);
     let mut sim = Sim::new(model, sc);
-    let mut planner = make_planner(sc);
+    let mut planner = make_planner(model, sc, seed);
     let control_every = (1.0 / (sc.sim.dt * sc.sim.control_rate)).round() as u64;
     let total_steps = (sc.duration / sc.sim.dt).round() as u64;
     let up = -Vector3::from(sc.world.gravity).normalize();
     let start_anchor: Vec<Option<Vector3<f64>>> = sim.cups.iter().map(|c| c.attached_at).collect();
 
-    let mut metrics = Metrics::default();
+    let mut metrics = Metrics {
+        reach_distance: f64::INFINITY,
+        min_clearance: f64::INFINITY,
+        ..Metrics::default()
+    };
     let mut events: Vec<Event> = Vec::new();
     let mut trajectory = Vec::new();
     let mut perceived: Vec<PerceivedObstacle> = Vec::new();
@@ -252,6 +275,28 @@ pub fn run_observed(
                     if e > metrics.max_tracking_error {
                         metrics.max_tracking_error = e;
                         metrics.worst_joint = jt.name.clone();
+                    }
+                }
+            }
+            if let Some(r) = &sc.criteria.cup_reaches {
+                let li = model.limb_id(&r.limb).unwrap_or(0);
+                let d = (sim.cup_face(model, li).0 - Vector3::from(r.target)).norm();
+                metrics.reach_distance = metrics.reach_distance.min(d);
+            }
+            for (j, jt) in model.joints.iter().enumerate() {
+                if jt.drive == JointDrive::Worm {
+                    let excess = (jt.lower - q[j]).max(q[j] - jt.upper);
+                    if excess > metrics.limit_excess {
+                        metrics.limit_excess = excess;
+                        metrics.limit_joint = jt.name.clone();
+                    }
+                }
+            }
+            if sc.criteria.no_collision.is_some() {
+                if let Some((d, link, _)) = sim.clearance(model) {
+                    if d < metrics.min_clearance {
+                        metrics.min_clearance = d;
+                        metrics.min_clearance_link = model.links[link].name.clone();
                     }
                 }
             }

@@ -70,6 +70,14 @@ pub struct Metrics {
     pub schedule_error: f64,
     pub schedule_missed: usize,
     pub stalls: Vec<String>,
+    /// m, closest approach of the `cup_reaches` cup to its target.
+    pub reach_distance: f64,
+    /// rad, largest excursion of a worm joint past a limit, and the joint.
+    pub limit_excess: f64,
+    pub limit_joint: String,
+    /// m, smallest robot–obstacle clearance seen (infinite without obstacles), and the link.
+    pub min_clearance: f64,
+    pub min_clearance_link: String,
     /// (limb, largest pull-off N, shear N, peel N·m) while held.
     pub peak_cup_loads: Vec<(String, f64, f64, f64)>,
     /// s of simulated time run
@@ -191,6 +199,48 @@ pub fn judge(
                 m.schedule_error, m.schedule_missed
             ),
             format!("<= {dt} s (one step)"),
+        );
+    }
+    if let Some(r) = &c.cup_reaches {
+        push(
+            &format!("cup_reaches[{}]", r.limb),
+            m.reach_distance <= r.tolerance,
+            format!("closest {:.2} mm from the target", m.reach_distance * 1e3),
+            format!("<= {:.1} mm", r.tolerance * 1e3),
+        );
+    }
+    if c.no_joint_limit == Some(true) {
+        let ok = m.limit_excess <= 0.1f64.to_radians();
+        push(
+            "no_joint_limit",
+            ok,
+            if m.limit_excess > 0.0 {
+                format!(
+                    "{} {:.2} deg past its limit",
+                    m.limit_joint,
+                    m.limit_excess.to_degrees()
+                )
+            } else {
+                "within limits".into()
+            },
+            "every worm joint within its limits (0.1 deg)".into(),
+        );
+    }
+    if c.no_collision == Some(true) {
+        let measured = if m.min_clearance.is_finite() {
+            format!(
+                "smallest clearance {:.1} mm ({})",
+                m.min_clearance * 1e3,
+                m.min_clearance_link
+            )
+        } else {
+            "no obstacle present".into()
+        };
+        push(
+            "no_collision",
+            m.min_clearance > 0.0,
+            measured,
+            "clearance > 0".into(),
         );
     }
     if c.no_stall == Some(true) {

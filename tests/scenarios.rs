@@ -129,3 +129,12 @@ fn a_script_with_an_unreachable_swing_is_infeasible_and_fails() {
         .unwrap();
     assert!(!c.passed && c.measured.contains("infeasible"), "{c:?}");
 }
+
+#[test]
+fn progressive_ga_puts_cup_a_on_a_point_in_free_space() {
+    let r = run_bundled("reach_static");
+    assert_passes(&r);
+    assert!(r.metrics.reach_distance <= 0.005);
+    let phases = r.events.iter().filter(|e| matches!(&e.kind, trilimb::sim::EventKind::Phase { label } if label.starts_with("GA phase"))).count();
+    assert!(phases >= 2, "planned in {phases} phases");
+}

@@ -53,6 +53,11 @@ impl Environment {
     pub fn obstacles(&self) -> &[KnownObstacle] {
         &self.obstacles
     }
+
+    /// (outward normal, point) of each steel surface.
+    pub fn planes(&self) -> &[(Vector3<f64>, Vector3<f64>)] {
+        &self.planes
+    }
 }
 
 /// The closest robot–obstacle pair.

@@ -175,3 +175,5 @@ pub trait Planner {
     /// Called once per control tick.
     fn tick(&mut self, model: &RobotModel, obs: &Observation) -> Command;
 }
+pub mod ga;
+pub mod progressive_ga;

@@ -157,11 +157,34 @@ impl Default for PerceptionSpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TaskSpec {
-    /// `script`: the steps below, run in order.
+    /// `script`: the steps below, run in order; `progressive_ga`: the reach task below,
+    /// planned by the paper's Method A.
     #[serde(default = "default_planner")]
     pub planner: String,
     #[serde(default)]
     pub step: Vec<Step>,
+    /// The reach task of the GA planners.
+    #[serde(default)]
+    pub reach: Option<ReachSpec>,
+    /// GA parameters (defaults in `plan::progressive_ga::GaParams`).
+    #[serde(default)]
+    pub ga: Option<crate::plan::progressive_ga::GaParams>,
+}
+
+/// Put `limb`'s cup face on `target` (world, m) within `tolerance` (m).
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ReachSpec {
+    pub limb: String,
+    pub target: [f64; 3],
+    pub tolerance: f64,
+    /// m: the balance shift before the limb lets go (see `shift_body.margin`)
+    #[serde(default = "default_balance_margin")]
+    pub balance_margin: f64,
+}
+
+fn default_balance_margin() -> f64 {
+    0.06
 }
 
 /// One step of a scripted task.
@@ -277,6 +300,20 @@ pub struct Criteria {
     pub obstacles_on_schedule: Option<bool>,
     /// No worm joint stalls.
     pub no_stall: Option<bool>,
+    /// `limb`'s cup face comes within `tolerance` of `target` during the run.
+    pub cup_reaches: Option<CupReach>,
+    /// No worm joint goes past a limit (by more than 0.1°).
+    pub no_joint_limit: Option<bool>,
+    /// The robot never touches an obstacle.
+    pub no_collision: Option<bool>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CupReach {
+    pub limb: String,
+    pub target: [f64; 3],
+    pub tolerance: f64,
 }
 
 impl Criteria {
@@ -291,6 +328,9 @@ impl Criteria {
             self.task_complete.is_some(),
             self.obstacles_on_schedule.is_some(),
             self.no_stall.is_some(),
+            self.cup_reaches.is_some(),
+            self.no_joint_limit.is_some(),
+            self.no_collision.is_some(),
         ]
         .iter()
         .filter(|b| **b)
@@ -484,14 +524,56 @@ impl Validator<'_> {
             ));
         }
         self.non_negative("perception.latency", f.perception.latency)?;
-        if f.task.planner != "script" {
-            return Err(self.bad(
-                "task.planner",
-                format!("unknown planner '{}' (available: script)", f.task.planner),
-            ));
-        }
-        if f.task.step.is_empty() {
-            return Err(self.bad("task", "has no step"));
+        match f.task.planner.as_str() {
+            "script" => {
+                if f.task.step.is_empty() {
+                    return Err(self.bad("task", "has no step"));
+                }
+            }
+            "progressive_ga" => {
+                let r =
+                    f.task.reach.as_ref().ok_or_else(|| {
+                        self.bad("task.reach", "the GA planners need a reach task")
+                    })?;
+                self.limb("task.reach.limb", &r.limb)?;
+                for (i, v) in r.target.iter().enumerate() {
+                    self.finite(&format!("task.reach.target[{i}]"), *v)?;
+                }
+                self.positive("task.reach.tolerance", r.tolerance)?;
+                self.finite("task.reach.balance_margin", r.balance_margin)?;
+                if let Some(g) = &f.task.ga {
+                    for (k, v) in [
+                        ("population", g.population),
+                        ("generations", g.generations),
+                        ("steps", g.steps),
+                        ("max_phases", g.max_phases),
+                    ] {
+                        if v == 0 {
+                            return Err(self.bad(&format!("task.ga.{k}"), "must be at least 1"));
+                        }
+                    }
+                    self.positive("task.ga.step_deg", g.step_deg)?;
+                    self.positive("task.ga.follow_deg", g.follow_deg)?;
+                    self.positive("task.ga.min_step_deg", g.min_step_deg)?;
+                    self.positive("task.ga.exec_speed", g.exec_speed)?;
+                    self.non_negative("task.ga.c_max", g.c_max)?;
+                    for (k, v) in [("pc", g.pc), ("pm", g.pm)] {
+                        self.finite(&format!("task.ga.{k}"), v)?;
+                        if !(0.0..=1.0).contains(&v) {
+                            return Err(self.bad(
+                                &format!("task.ga.{k}"),
+                                format!("a probability must be in [0, 1], got {v}"),
+                            ));
+                        }
+                    }
+                }
+            }
+            other => {
+                return Err(self.bad(
+                    "task.planner",
+                    format!("unknown planner '{other}' (available: script, progressive_ga)"),
+                ));
+            }
         }
         for (i, s) in f.task.step.iter().enumerate() {
             let k = format!("task.step[{i}]");
@@ -654,6 +736,13 @@ impl Validator<'_> {
                 for (j, v) in a.offset.iter().enumerate() {
                     self.finite(&format!("criteria.cup_at[{i}].offset[{j}]"), *v)?;
                 }
+            }
+        }
+        if let Some(r) = &c.cup_reaches {
+            self.limb("criteria.cup_reaches.limb", &r.limb)?;
+            self.positive("criteria.cup_reaches.tolerance", r.tolerance)?;
+            for (i, v) in r.target.iter().enumerate() {
+                self.finite(&format!("criteria.cup_reaches.target[{i}]"), *v)?;
             }
         }
         if c.no_cup_lost == Some(true) && c.expect_cup_lost == Some(true) {
