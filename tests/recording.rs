@@ -84,6 +84,21 @@ fn read(path: &Path) -> (Vec<Msg>, Schemas) {
     (out, schemas)
 }
 
+/// Every message validates against its channel's embedded schema.
+fn validate_all(msgs: &[Msg], schemas: &Schemas) {
+    let mut validators = HashMap::new();
+    for (t, (_, s)) in schemas {
+        let schema: serde_json::Value = serde_json::from_slice(s).unwrap();
+        validators.insert(t.clone(), jsonschema::validator_for(&schema).unwrap());
+    }
+    for m in msgs {
+        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        if let Err(e) = validators[&m.topic].validate(&v) {
+            panic!("{} ({}) message invalid: {e}\n{v}", m.topic, m.schema_name);
+        }
+    }
+}
+
 fn verdict(msgs: &[Msg]) -> serde_json::Value {
     let v: Vec<&Msg> = msgs.iter().filter(|m| m.topic == "/verdict").collect();
     assert_eq!(v.len(), 1, "exactly one verdict");
@@ -110,6 +125,8 @@ fn recording_has_the_channels_schemas_and_valid_messages() {
         ("/cups", "trilimb.Cups"),
         ("/clearance", "trilimb.Clearance"),
         ("/plan", "foxglove.PosesInFrame"),
+        ("/plan/cup_path", "foxglove.PosesInFrame"),
+        ("/planner", "trilimb.PlannerProgress"),
         ("/verdict", "trilimb.Verdict"),
     ]);
     let got: BTreeMap<&str, &str> = schemas
@@ -133,19 +150,7 @@ fn recording_has_the_channels_schemas_and_valid_messages() {
         assert!(m.log_time >= *l, "{} goes back in time", m.topic);
         *l = m.log_time;
     }
-    // Every message validates against its channel's embedded schema.
-    let mut validators = HashMap::new();
-    for (t, (_, s)) in &schemas {
-        let schema: serde_json::Value = serde_json::from_slice(s).unwrap();
-        validators.insert(t.clone(), jsonschema::validator_for(&schema).unwrap());
-    }
-    for m in &msgs {
-        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
-        let val = &validators[&m.topic];
-        if let Err(e) = val.validate(&v) {
-            panic!("{} ({}) message invalid: {e}\n{v}", m.topic, m.schema_name);
-        }
-    }
+    validate_all(&msgs, &schemas);
     // Obstacles appear and vanish in the scene; each perception and spawn is logged.
     let events: Vec<String> = msgs
         .iter()
@@ -361,5 +366,26 @@ fn inspect_reports_channels_metadata_attachments_and_verdict() {
         .output()
         .unwrap();
     assert_eq!(not_mcap.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_ga_run_records_its_generations_and_planned_cup_paths() {
+    let d = tmp("ga");
+    let out = d.join("reach.mcap");
+    let (code, stdout) = run(&root().join("worlds/reach_static.toml"), &out);
+    assert_eq!(code, 0, "{stdout}");
+    let (msgs, schemas) = read(&out);
+    validate_all(&msgs, &schemas);
+    let gens: Vec<serde_json::Value> = msgs
+        .iter()
+        .filter(|m| m.topic == "/planner")
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect();
+    let paths = msgs.iter().filter(|m| m.topic == "/plan/cup_path").count();
+    assert_eq!(gens.len(), 30 * paths, "30 generations per planned phase");
+    assert!(gens
+        .iter()
+        .all(|g| g["best"].as_f64().unwrap() >= g["mean"].as_f64().unwrap()));
     let _ = std::fs::remove_dir_all(&d);
 }

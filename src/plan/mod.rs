@@ -80,6 +80,26 @@ pub struct Command {
     pub done: bool,
     /// The planner gave up, and why.
     pub failed: Option<String>,
+    /// Search progress made this tick (GA planners: one entry per generation).
+    pub progress: Vec<GenerationStat>,
+    /// A newly planned cup path (world points, m).
+    pub cup_path: Option<Vec<Vector3<f64>>>,
+}
+
+/// One generation of a GA search, as logged on `/planner`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, schemars::JsonSchema)]
+pub struct GenerationStat {
+    /// Index of the planning phase.
+    pub phase: usize,
+    pub generation: usize,
+    pub best: f64,
+    pub mean: f64,
+    pub worst: f64,
+    /// Crossover and mutation probability in force.
+    pub pc: f64,
+    pub pm: f64,
+    /// Variable-structure rules that fired in this generation.
+    pub rules: Vec<String>,
 }
 
 /// How a solve ended (OMPL's planner status).

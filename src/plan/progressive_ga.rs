@@ -95,17 +95,7 @@ pub const SURFACE_CLEARANCE: f64 = 0.005;
 /// m the centre of mass may move beyond the balance margin while the limb reaches.
 pub const BALANCE_SLACK: f64 = 0.0;
 
-/// Per-generation record of a phase (for the log).
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct GenerationStat {
-    pub phase: usize,
-    pub generation: usize,
-    pub best: f64,
-    pub mean: f64,
-    pub worst: f64,
-    pub pc: f64,
-    pub pm: f64,
-}
+pub use super::GenerationStat;
 
 /// The result of one phase's search.
 #[derive(Debug, Clone)]
@@ -218,6 +208,7 @@ pub fn plan_phase(
             worst: w,
             pc: p.pc,
             pm: p.pm,
+            rules: Vec::new(),
         });
     }
     let elite = &pop[ga::best(&pop)];
@@ -465,8 +456,29 @@ impl Planner for ProgressiveGa {
                             d * 1e3,
                             plan.distance * 1e3
                         ));
+                        cmd.progress = plan.generations.clone();
                         self.history.extend(plan.generations);
                         let start = limb.worm.map(|j| self.targets[j]);
+                        // The planned cup path, for the log.
+                        let mut qp = self.targets.clone();
+                        for &j in &limb.ankle {
+                            qp[j] = 0.0;
+                        }
+                        let mut cup_path = Vec::with_capacity(plan.path.len() + 1);
+                        for cfg in std::iter::once(start).chain(plan.path.iter().copied()) {
+                            for (k, &j) in limb.worm.iter().enumerate() {
+                                qp[j] = cfg[k];
+                            }
+                            cup_path.push(
+                                kin::cup_face(
+                                    model,
+                                    &kin::forward(model, &base, &qp),
+                                    limb.cup_link,
+                                )
+                                .0,
+                            );
+                        }
+                        cmd.cup_path = Some(cup_path);
                         self.path = std::iter::once(start).chain(plan.path).collect();
                         self.arc = vec![0.0];
                         for w in self.path.windows(2) {

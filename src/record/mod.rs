@@ -34,6 +34,8 @@ pub mod topic {
     pub const CUPS: &str = "/cups";
     pub const CLEARANCE: &str = "/clearance";
     pub const PLAN: &str = "/plan";
+    pub const CUP_PATH: &str = "/plan/cup_path";
+    pub const PLANNER: &str = "/planner";
     pub const VERDICT: &str = "/verdict";
 }
 
@@ -46,6 +48,8 @@ struct Channels {
     cups: u16,
     clearance: u16,
     plan: u16,
+    cup_path: u16,
+    planner: u16,
     verdict: u16,
 }
 
@@ -156,6 +160,16 @@ impl Recorder {
                 topic::PLAN,
                 "foxglove.PosesInFrame",
                 POSES_IN_FRAME_SCHEMA.as_bytes(),
+            )?,
+            cup_path: channel(
+                topic::CUP_PATH,
+                "foxglove.PosesInFrame",
+                POSES_IN_FRAME_SCHEMA.as_bytes(),
+            )?,
+            planner: channel(
+                topic::PLANNER,
+                "trilimb.PlannerProgress",
+                &schema_of::<crate::plan::GenerationStat>(),
             )?,
             verdict: channel(
                 topic::VERDICT,
@@ -638,6 +652,31 @@ impl RunObserver for Recorder {
                     poses: vec![pb.into()],
                 },
             );
+        }
+        let Some((cup_path_ch, planner_ch)) = self.channels().map(|c| (c.cup_path, c.planner))
+        else {
+            return;
+        };
+        if let Some(path) = &tick.command.cup_path {
+            let poses = path
+                .iter()
+                .map(|p| {
+                    (&Isometry3::from_parts(Translation3::from(*p), UnitQuaternion::identity()))
+                        .into()
+                })
+                .collect();
+            self.write(
+                cup_path_ch,
+                t,
+                &PosesInFrame {
+                    timestamp: ts,
+                    frame_id: "world".into(),
+                    poses,
+                },
+            );
+        }
+        for g in &tick.command.progress {
+            self.write(planner_ch, t, g);
         }
     }
 
