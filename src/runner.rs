@@ -98,7 +98,7 @@ fn environment(sim: &Sim, perceived: &[PerceivedObstacle]) -> Environment {
 /// The planner a scenario names.
 pub fn make_planner(model: &RobotModel, sc: &Scenario, seed: u64) -> Box<dyn Planner> {
     match (sc.task.planner.as_str(), &sc.task.reach) {
-        ("progressive_ga", Some(r)) => {
+        (name @ ("progressive_ga" | "vsga"), Some(r)) => {
             let task = ReachTask {
                 limb: model.limb_id(&r.limb).unwrap_or(0),
                 target: Vector3::from(r.target),
@@ -107,12 +107,18 @@ pub fn make_planner(model: &RobotModel, sc: &Scenario, seed: u64) -> Box<dyn Pla
                 planes: Vec::new(),
                 support: None,
             };
-            Box::new(ProgressiveGa::new(
-                model,
-                task,
-                sc.task.ga.unwrap_or_default(),
-                seed,
-            ))
+            let ga = sc.task.ga.unwrap_or_default();
+            if name == "vsga" {
+                Box::new(ProgressiveGa::variable_structure(
+                    model,
+                    task,
+                    ga,
+                    sc.task.vsga.unwrap_or_default(),
+                    seed,
+                ))
+            } else {
+                Box::new(ProgressiveGa::new(model, task, ga, seed))
+            }
         }
         // Validation admits only the planners listed here.
         _ => Box::new(ScriptPlanner::new(sc.task.step.clone())),

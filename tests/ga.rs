@@ -151,3 +151,176 @@ fn a_progressive_ga_phase_moves_the_cup_toward_the_target() {
     let again = plan_phase(&m, &task, &GaParams::default(), &base, &q, 0, &mut rng2);
     assert_eq!(plan.path, again.path);
 }
+
+mod vsga_rules {
+    use nalgebra::Vector3;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use std::path::Path;
+    use trilimb::plan::progressive_ga::{plan_phase_with, GaParams, ReachTask, VsParams};
+
+    fn setup() -> (
+        trilimb::model::RobotModel,
+        nalgebra::Isometry3<f64>,
+        Vec<f64>,
+    ) {
+        let sc = trilimb::scenario::Scenario::load(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/stand.toml"),
+        )
+        .unwrap();
+        let m = trilimb::model::RobotModel::load(&sc.model_path).unwrap();
+        let (base, q) = trilimb::sim::Sim::start_pose(&m, &sc);
+        (m, base, q)
+    }
+
+    fn task(target: Vector3<f64>) -> ReachTask {
+        ReachTask {
+            limb: 0,
+            target,
+            tolerance: 0.005,
+            balance_margin: 0.06,
+            planes: vec![(Vector3::z(), Vector3::zeros())],
+            support: None,
+        }
+    }
+
+    fn fired(plan: &trilimb::plan::progressive_ga::PhasePlan, rule: &str) -> usize {
+        plan.generations
+            .iter()
+            .filter(|g| g.rules.iter().any(|r| r == rule))
+            .count()
+    }
+
+    #[test]
+    fn expectation_selection_and_adaptive_rates_fire_when_switched_on_and_not_otherwise() {
+        let (m, base, q) = setup();
+        let t = task(Vector3::new(0.17, 0.03, 0.12));
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let on = plan_phase_with(
+            &m,
+            &t,
+            &GaParams::default(),
+            Some(&VsParams::default()),
+            &[],
+            false,
+            &base,
+            &q,
+            0,
+            &mut rng,
+        );
+        assert_eq!(fired(&on, "expectation_selection"), 30);
+        assert_eq!(fired(&on, "adaptive_pc_pm"), 30);
+        assert!(
+            on.generations.iter().any(|g| g.pc < 0.8),
+            "eq. 8 lowers Pc for fit pairs"
+        );
+        let off = VsParams {
+            expectation_selection: false,
+            adaptive: false,
+            ..VsParams::default()
+        };
+        let plan = plan_phase_with(
+            &m,
+            &t,
+            &GaParams::default(),
+            Some(&off),
+            &[],
+            false,
+            &base,
+            &q,
+            0,
+            &mut rng,
+        );
+        assert_eq!(
+            fired(&plan, "expectation_selection") + fired(&plan, "adaptive_pc_pm"),
+            0
+        );
+        assert!(plan.generations.iter().all(|g| g.pc == 0.8 && g.pm == 0.05));
+    }
+
+    #[test]
+    fn the_elitist_model_is_abandoned_only_when_oscillating() {
+        let (m, base, q) = setup();
+        let t = task(Vector3::new(0.17, 0.03, 0.12));
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let osc = plan_phase_with(
+            &m,
+            &t,
+            &GaParams::default(),
+            Some(&VsParams::default()),
+            &[],
+            true,
+            &base,
+            &q,
+            0,
+            &mut rng,
+        );
+        assert_eq!(fired(&osc, "abandon_elitism"), 30);
+        let calm = plan_phase_with(
+            &m,
+            &t,
+            &GaParams::default(),
+            Some(&VsParams::default()),
+            &[],
+            false,
+            &base,
+            &q,
+            0,
+            &mut rng,
+        );
+        assert_eq!(fired(&calm, "abandon_elitism"), 0);
+    }
+
+    #[test]
+    fn the_population_is_replaced_when_almost_all_are_aborted() {
+        let (m, base, q) = setup();
+        // An obstacle around the cup where it stands: every path starts in collision, so
+        // every individual is invalid.
+        let cup = trilimb::kin::cup_face(
+            &m,
+            &trilimb::kin::forward(&m, &base, &q),
+            m.limbs[0].cup_link,
+        )
+        .0;
+        let ball = trilimb::kin::check::KnownObstacle {
+            name: "ball".into(),
+            shape: trilimb::kin::check::obstacle_shape(&trilimb::model::ShapeKind::Sphere {
+                radius: 0.08,
+            }),
+            pose: nalgebra::Isometry3::translation(cup.x, cup.y, cup.z),
+        };
+        let t = task(Vector3::new(0.17, 0.03, 0.12));
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let plan = plan_phase_with(
+            &m,
+            &t,
+            &GaParams::default(),
+            Some(&VsParams::default()),
+            std::slice::from_ref(&ball),
+            false,
+            &base,
+            &q,
+            0,
+            &mut rng,
+        );
+        assert_eq!(fired(&plan, "repopulate"), 30);
+        assert!(plan.path.is_empty(), "no valid plan: the limb stays");
+        let off = VsParams {
+            repopulate: false,
+            ..VsParams::default()
+        };
+        let plan = plan_phase_with(
+            &m,
+            &t,
+            &GaParams::default(),
+            Some(&off),
+            std::slice::from_ref(&ball),
+            false,
+            &base,
+            &q,
+            0,
+            &mut rng,
+        );
+        assert_eq!(fired(&plan, "repopulate"), 0);
+    }
+}

@@ -138,3 +138,23 @@ fn progressive_ga_puts_cup_a_on_a_point_in_free_space() {
     let phases = r.events.iter().filter(|e| matches!(&e.kind, trilimb::sim::EventKind::Phase { label } if label.starts_with("GA phase"))).count();
     assert!(phases >= 2, "planned in {phases} phases");
 }
+
+#[test]
+fn vsga_reaches_past_an_obstacle_that_appears_on_the_way() {
+    let r = run_bundled("reach_dynamic");
+    assert_passes(&r);
+    assert!(r.metrics.min_clearance > 0.0 && r.metrics.min_clearance.is_finite());
+}
+
+#[test]
+fn the_plain_progressive_ga_does_not_avoid_the_obstacle() {
+    // What our bench shows for the paper's claim: the plain GA (eq. 4) ignores the obstacle.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/reach_dynamic.toml");
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("planner = \"vsga\"", "planner = \"progressive_ga\"");
+    let sc = Scenario::parse(&path, text).unwrap();
+    let model = RobotModel::load(&sc.model_path).unwrap();
+    let r = run(&model, &sc, &RunOptions::default());
+    assert!(!r.verdict.passed());
+}

@@ -15,6 +15,7 @@ use super::ga::{self, Individual};
 use super::script::ScriptPlanner;
 use super::{Command, Observation, Param, Planner, Problem, Solution, Status, Termination};
 use crate::kin;
+use crate::kin::check::KnownObstacle;
 use crate::model::RobotModel;
 use crate::scenario::Step;
 use nalgebra::{Isometry3, Vector3};
@@ -107,7 +108,8 @@ pub struct PhasePlan {
     pub generations: Vec<GenerationStat>,
 }
 
-/// Searches one phase: from `q0` (active joints of `limb`) with the body at `base`.
+/// Searches one phase of the plain progressive GA: from `q_all` (the active joints of the
+/// task's limb) with the body at `base`.
 pub fn plan_phase(
     model: &RobotModel,
     task: &ReachTask,
@@ -117,35 +119,152 @@ pub fn plan_phase(
     phase: usize,
     rng: &mut ChaCha8Rng,
 ) -> PhasePlan {
+    plan_phase_with(model, task, p, None, &[], false, base, q_all, phase, rng)
+}
+
+/// Parameters of the variable-structure GA (SPEC §5.2, paper eqs. 5–9). The paper leaves
+/// Δ_i, k_c, k_cm, the oscillation test and the abort threshold undefined; ours are here,
+/// each rule switchable on its own (scenario `[task.vsga]`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VsParams {
+    /// Weights of eq. 5: w1 validity (f1 ∈ {0, 1}), w2 collision amount (f2, m), w3
+    /// distance to the target (f3, m), w4 step length (f4, rad of joint travel).
+    pub w_valid: f64,
+    pub w_collision: f64,
+    pub w_distance: f64,
+    pub w_step: f64,
+    /// m: f2 sums, over the path, how far the moving limb comes inside this clearance of
+    /// a known obstacle.
+    pub clearance: f64,
+    /// Rule 1: abandon the elitist model for a phase when the search oscillates.
+    pub abandon_elitism: bool,
+    /// The oscillation test: the cup got less than `oscillation_mm` nearer the target
+    /// over the last `oscillation_phases` phases.
+    pub oscillation_phases: usize,
+    pub oscillation_mm: f64,
+    /// Rule 2: expectation selection (eqs. 6–7) instead of fitness-proportionate.
+    pub expectation_selection: bool,
+    /// Rule 3: replace the population with a random one when at least `abort_fraction`
+    /// of it is invalid.
+    pub repopulate: bool,
+    pub abort_fraction: f64,
+    /// Rule 4: adaptive Pc and Pm (eqs. 8–9) with constants k_c and k_cm; Δ_i = (f_i − f̄) /
+    /// (f_max − f_min).
+    pub adaptive: bool,
+    pub k_c: f64,
+    pub k_cm: f64,
+    pub pc_min: f64,
+    pub pm_min: f64,
+}
+
+impl Default for VsParams {
+    fn default() -> Self {
+        VsParams {
+            w_valid: 0.5,
+            w_collision: 5.0,
+            w_distance: 1.0,
+            w_step: 0.002,
+            clearance: 0.03,
+            abandon_elitism: true,
+            oscillation_phases: 3,
+            oscillation_mm: 2.0,
+            expectation_selection: true,
+            repopulate: true,
+            abort_fraction: 0.9,
+            adaptive: true,
+            k_c: 5.0,
+            k_cm: 5.0,
+            pc_min: 0.3,
+            pm_min: 0.005,
+        }
+    }
+}
+
+/// One individual's evaluation.
+struct Eval {
+    path: Vec<[f64; 3]>,
+    valid: bool,
+    distance: f64,
+    collision: f64,
+    travel: f64,
+}
+
+/// The GA engine of both variants. `vs = None`: the plain progressive GA (eq. 4, invalid
+/// individuals aborted). `vs = Some(..)`: the variable-structure GA (eq. 5 and its rules);
+/// `oscillating` drops the elitist model for this phase when rule 1 is on.
+#[allow(clippy::too_many_arguments)]
+pub fn plan_phase_with(
+    model: &RobotModel,
+    task: &ReachTask,
+    p: &GaParams,
+    vs: Option<&VsParams>,
+    obstacles: &[KnownObstacle],
+    oscillating: bool,
+    base: &Isometry3<f64>,
+    q_all: &[f64],
+    phase: usize,
+    rng: &mut ChaCha8Rng,
+) -> PhasePlan {
     let limb = &model.limbs[task.limb];
-    let d0 = (kin::cup_face(model, &kin::forward(model, base, q_all), limb.cup_link).0
-        - task.target)
-        .norm();
-    let eps = (2.0 * d0 / (0.2 * p.steps as f64))
-        .clamp(p.min_step_deg.to_radians(), p.step_deg.to_radians());
-    let q0 = limb.worm.map(|j| q_all[j]);
     let mut q = q_all.to_vec();
     // The free cup hangs from its sprung ankle along the shank.
     for &j in &limb.ankle {
         q[j] = 0.0;
     }
-    // A cup that starts closer than the clearance (e.g. just released) may not go lower.
     let start_face = kin::cup_face(model, &kin::forward(model, base, &q), limb.cup_link).0;
-    let floor_of =
-        |n: &Vector3<f64>, p: &Vector3<f64>| SURFACE_CLEARANCE.min((start_face - p).dot(n) - 1e-4);
-    let mut decode = |genes: &[i8]| -> (Option<Vec<[f64; 3]>>, f64) {
+    let d0 = (start_face - task.target).norm();
+    let eps = (2.0 * d0 / (0.2 * p.steps as f64))
+        .clamp(p.min_step_deg.to_radians(), p.step_deg.to_radians());
+    let q0 = limb.worm.map(|j| q_all[j]);
+    // A cup that starts closer than the clearance (e.g. just released) may not go lower.
+    let floor_of = |n: &Vector3<f64>, pt: &Vector3<f64>| {
+        SURFACE_CLEARANCE.min((start_face - pt).dot(n) - 1e-4)
+    };
+    // The moving limb's links that can hit an obstacle, with their parry shapes.
+    let checked: Vec<(usize, parry3d::shape::SharedShape, Isometry3<f64>)> = model
+        .links
+        .iter()
+        .enumerate()
+        .filter(|(li, l)| {
+            !l.collision.is_empty()
+                && model.links[*li]
+                    .parent_joint
+                    .is_some_and(|j| model.joints[j].limb == task.limb)
+        })
+        .flat_map(|(li, l)| {
+            l.collision.iter().map(move |s| {
+                (
+                    li,
+                    crate::sim::shape_of(&s.kind),
+                    s.origin * crate::sim::shape_frame(&s.kind),
+                )
+            })
+        })
+        .collect();
+    let obstacle_poses: Vec<parry3d::math::Pose> = obstacles
+        .iter()
+        .map(|o| crate::sim::convert::pose_to_glam(&o.pose))
+        .collect();
+    let mut evaluate = |genes: &[i8]| -> Eval {
         let mut cur = q0;
-        let mut path = Vec::with_capacity(p.steps);
+        let mut e = Eval {
+            path: Vec::with_capacity(p.steps),
+            valid: true,
+            distance: f64::INFINITY,
+            collision: 0.0,
+            travel: 0.0,
+        };
         for step in genes.chunks(3) {
             for k in 0..3 {
                 cur[k] += eps * step[k] as f64;
+                e.travel += eps * (step[k] as f64).abs();
                 let jt = &model.joints[limb.worm[k]];
                 if cur[k] < jt.lower || cur[k] > jt.upper {
-                    // The joint restraint aborts the individual (the paper's "abortion").
-                    return (None, f64::INFINITY);
+                    // The joint restraint invalidates the individual (the paper's "abortion").
+                    e.valid = false;
+                    return e;
                 }
-            }
-            for k in 0..3 {
                 q[limb.worm[k]] = cur[k];
             }
             let poses = kin::forward(model, base, &q);
@@ -153,52 +272,179 @@ pub fn plan_phase(
             if task
                 .planes
                 .iter()
-                .any(|(n, p)| (face - p).dot(n) < floor_of(n, p))
+                .any(|(n, pt)| (face - pt).dot(n) < floor_of(n, pt))
             {
-                return (None, f64::INFINITY);
+                e.valid = false;
+                return e;
             }
             if let Some((line, out, limit)) = &task.support {
-                let com = kin::center_of_mass(model, &poses);
-                if (com - line[0]).dot(out) > *limit {
-                    return (None, f64::INFINITY);
+                if (kin::center_of_mass(model, &poses) - line[0]).dot(out) > *limit {
+                    e.valid = false;
+                    return e;
                 }
             }
-            path.push(cur);
+            if let Some(vs) = vs {
+                for (li, shape, local) in &checked {
+                    let pose = crate::sim::convert::pose_to_glam(&(poses[*li] * local));
+                    for (o, op) in obstacles.iter().zip(&obstacle_poses) {
+                        if let Ok(d) =
+                            parry3d::query::distance(&pose, shape.as_ref(), op, o.shape.as_ref())
+                        {
+                            let d = d.distance as f64;
+                            if d <= 0.0 {
+                                e.valid = false;
+                            }
+                            e.collision += (vs.clearance - d).max(0.0);
+                        }
+                    }
+                }
+            }
+            e.path.push(cur);
         }
-        let face = kin::cup_face(model, &kin::forward(model, base, &q), limb.cup_link).0;
-        (Some(path), (face - task.target).norm())
+        e.distance = (kin::cup_face(model, &kin::forward(model, base, &q), limb.cup_link).0
+            - task.target)
+            .norm();
+        e
     };
-    let fitness = |d: f64| (p.c_max - d).max(0.0);
+    let fitness = |e: &Eval| -> f64 {
+        match vs {
+            None => {
+                if e.valid {
+                    (p.c_max - e.distance).max(0.0)
+                } else {
+                    0.0
+                }
+            }
+            Some(vs) => {
+                // eq. 5: C_max − Σ w_i f_i
+                let d = if e.distance.is_finite() {
+                    e.distance
+                } else {
+                    p.c_max
+                };
+                let f1 = if e.valid { 0.0 } else { 1.0 };
+                (p.c_max
+                    - (vs.w_valid * f1
+                        + vs.w_collision * e.collision
+                        + vs.w_distance * d
+                        + vs.w_step * e.travel))
+                    .max(0.0)
+            }
+        }
+    };
     let allele = |r: &mut ChaCha8Rng| r.random_range(-1i8..=1);
     let n_genes = 3 * p.steps;
-    let mut pop: Vec<Individual<i8>> = (0..p.population)
-        .map(|_| {
-            let genes: Vec<i8> = (0..n_genes).map(|_| allele(rng)).collect();
-            let (_, d) = decode(&genes);
-            Individual {
-                genes,
-                fitness: fitness(d),
-            }
-        })
-        .collect();
+    let random_pop = |rng: &mut ChaCha8Rng,
+                      evaluate: &mut dyn FnMut(&[i8]) -> Eval|
+     -> (Vec<Individual<i8>>, Vec<bool>) {
+        let mut valid = Vec::with_capacity(p.population);
+        let pop = (0..p.population)
+            .map(|_| {
+                let genes: Vec<i8> = (0..n_genes).map(|_| allele(rng)).collect();
+                let e = evaluate(&genes);
+                valid.push(e.valid);
+                Individual {
+                    genes,
+                    fitness: fitness(&e),
+                }
+            })
+            .collect();
+        (pop, valid)
+    };
+    let (mut pop, mut valid) = random_pop(rng, &mut evaluate);
     let mut stats = Vec::with_capacity(p.generations);
     for g in 0..p.generations {
+        let mut rules = Vec::new();
         let elite = pop[ga::best(&pop)].clone();
-        let mut next = ga::reproduce_proportional(&pop, p.population, rng);
-        ga::crossover_pool(&mut next, p.pc, rng);
-        for ind in next.iter_mut() {
-            ga::mutate(&mut ind.genes, p.pm, rng, allele);
-            ind.fitness = fitness(decode(&ind.genes).1);
+        let use_expectation = vs.is_some_and(|v| v.expectation_selection);
+        let mut next = if use_expectation {
+            rules.push("expectation_selection".to_string());
+            ga::reproduce_expectation(&pop, p.population, rng)
+        } else {
+            ga::reproduce_proportional(&pop, p.population, rng)
+        };
+        let (f_best, f_mean, f_worst) = ga::stats(&next);
+        let adaptive = vs.filter(|v| v.adaptive);
+        let (mut pc_used, mut pm_used) = (p.pc, p.pm);
+        match adaptive {
+            None => {
+                ga::crossover_pool(&mut next, p.pc, rng);
+                for ind in next.iter_mut() {
+                    ga::mutate(&mut ind.genes, p.pm, rng, allele);
+                }
+            }
+            Some(v) => {
+                rules.push("adaptive_pc_pm".to_string());
+                // Random pairs; each crosses with the Pc of eq. 8 for its fitter parent.
+                let mut order: Vec<usize> = (0..next.len()).collect();
+                for i in (1..order.len()).rev() {
+                    let j = rng.random_range(0..=i);
+                    order.swap(i, j);
+                }
+                let (mut pc_sum, mut pc_n) = (0.0, 0);
+                for pair in order.chunks_exact(2) {
+                    let f = next[pair[0]].fitness.max(next[pair[1]].fitness);
+                    let pc =
+                        ga::adaptive_probability(p.pc, f, f_worst, f_best, f_mean, v.k_c, v.pc_min);
+                    pc_sum += pc;
+                    pc_n += 1;
+                    if rng.random_bool(pc) && n_genes >= 2 {
+                        let point = rng.random_range(1..n_genes);
+                        let (x, y) =
+                            ga::crossover_at(&next[pair[0]].genes, &next[pair[1]].genes, point);
+                        next[pair[0]].genes = x;
+                        next[pair[1]].genes = y;
+                    }
+                }
+                let mut pm_sum = 0.0;
+                for ind in next.iter_mut() {
+                    let pm = ga::adaptive_probability(
+                        p.pm,
+                        ind.fitness,
+                        f_worst,
+                        f_best,
+                        f_mean,
+                        v.k_cm,
+                        v.pm_min,
+                    );
+                    pm_sum += pm;
+                    ga::mutate(&mut ind.genes, pm, rng, allele);
+                }
+                pc_used = if pc_n > 0 { pc_sum / pc_n as f64 } else { p.pc };
+                pm_used = pm_sum / next.len().max(1) as f64;
+            }
         }
-        // Elitist model: the best so far replaces the worst of the new generation.
-        let worst = next
-            .iter()
-            .enumerate()
-            .min_by(|a, b| a.1.fitness.total_cmp(&b.1.fitness))
-            .map(|(i, _)| i)
-            .unwrap_or(0);
-        next[worst] = elite;
+        valid.clear();
+        for ind in next.iter_mut() {
+            let e = evaluate(&ind.genes);
+            valid.push(e.valid);
+            ind.fitness = fitness(&e);
+        }
+        if oscillating && vs.is_some_and(|v| v.abandon_elitism) {
+            rules.push("abandon_elitism".to_string());
+        } else {
+            // Elitist model: the best so far replaces the worst of the new generation.
+            let worst = next
+                .iter()
+                .enumerate()
+                .min_by(|a, b| a.1.fitness.total_cmp(&b.1.fitness))
+                .map(|(i, _)| i)
+                .unwrap_or(0);
+            next[worst] = elite;
+            valid[worst] = true;
+        }
         pop = next;
+        if let Some(v) = vs.filter(|v| v.repopulate) {
+            let invalid = valid.iter().filter(|ok| !**ok).count();
+            if invalid as f64 >= v.abort_fraction * p.population as f64 {
+                rules.push("repopulate".to_string());
+                let keep = pop[ga::best(&pop)].clone();
+                let (fresh, fresh_valid) = random_pop(rng, &mut evaluate);
+                pop = fresh;
+                valid = fresh_valid;
+                pop[0] = keep;
+            }
+        }
         let (b, m, w) = ga::stats(&pop);
         stats.push(GenerationStat {
             phase,
@@ -206,16 +452,27 @@ pub fn plan_phase(
             best: b,
             mean: m,
             worst: w,
-            pc: p.pc,
-            pm: p.pm,
-            rules: Vec::new(),
+            pc: pc_used,
+            pm: pm_used,
+            rules,
         });
     }
-    let elite = &pop[ga::best(&pop)];
-    let (path, d) = decode(&elite.genes);
+    // The plan is the fittest valid individual (none: stay).
+    let mut order: Vec<usize> = (0..pop.len()).collect();
+    order.sort_by(|a, b| pop[*b].fitness.total_cmp(&pop[*a].fitness));
+    for i in order {
+        let e = evaluate(&pop[i].genes);
+        if e.valid {
+            return PhasePlan {
+                path: e.path,
+                distance: e.distance,
+                generations: stats,
+            };
+        }
+    }
     PhasePlan {
-        path: path.unwrap_or_default(),
-        distance: d,
+        path: Vec::new(),
+        distance: d0,
         generations: stats,
     }
 }
@@ -224,6 +481,14 @@ pub fn plan_phase(
 pub struct ProgressiveGa {
     task: ReachTask,
     params: GaParams,
+    /// Some: the variable-structure GA.
+    vs: Option<VsParams>,
+    /// Obstacles perception has reported (set by `solve`).
+    known: Vec<KnownObstacle>,
+    /// The cup's distance to the target at the start of each phase (m).
+    phase_distances: Vec<f64>,
+    /// How often the oscillation test fired.
+    pub oscillations: usize,
     rng: ChaCha8Rng,
     prep: ScriptPlanner,
     prepared: bool,
@@ -245,6 +510,19 @@ pub struct ProgressiveGa {
 }
 
 impl ProgressiveGa {
+    /// The variable-structure GA (SPEC §5.2).
+    pub fn variable_structure(
+        model: &RobotModel,
+        task: ReachTask,
+        params: GaParams,
+        vs: VsParams,
+        seed: u64,
+    ) -> ProgressiveGa {
+        let mut p = ProgressiveGa::new(model, task, params, seed);
+        p.vs = Some(vs);
+        p
+    }
+
     pub fn new(model: &RobotModel, task: ReachTask, params: GaParams, seed: u64) -> ProgressiveGa {
         let limb = model.limbs[task.limb].name.clone();
         let prep = ScriptPlanner::new(vec![
@@ -261,6 +539,10 @@ impl ProgressiveGa {
         ProgressiveGa {
             task,
             params,
+            vs: None,
+            known: Vec::new(),
+            phase_distances: Vec::new(),
+            oscillations: 0,
             rng: ChaCha8Rng::seed_from_u64(seed),
             prep,
             prepared: false,
@@ -281,7 +563,11 @@ impl ProgressiveGa {
 
 impl Planner for ProgressiveGa {
     fn name(&self) -> &str {
-        "progressive_ga"
+        if self.vs.is_some() {
+            "vsga"
+        } else {
+            "progressive_ga"
+        }
     }
 
     fn params(&self) -> Vec<Param> {
@@ -344,6 +630,14 @@ impl Planner for ProgressiveGa {
     fn solve(&mut self, problem: &Problem, _termination: &Termination) -> Solution {
         let m = problem.model;
         self.task.planes = problem.environment.planes().to_vec();
+        // A newly perceived obstacle: stop the path in progress and re-plan from where the
+        // robot is at the next tick.
+        let names = |v: &[KnownObstacle]| v.iter().map(|o| o.name.clone()).collect::<Vec<_>>();
+        if names(problem.environment.obstacles()) != names(&self.known) && !self.path.is_empty() {
+            self.path.clear();
+            self.phase_duration = 0.0;
+        }
+        self.known = problem.environment.obstacles().to_vec();
         let g = m.limbs[self.task.limb].geom;
         let hip = problem.start.base * g.hip;
         let reach = g.coxa + g.thigh + g.shank + m.cup_geom.face_offset;
@@ -440,10 +734,25 @@ impl Planner for ProgressiveGa {
                         ));
                     } else {
                         let t0 = std::time::Instant::now();
-                        let plan = plan_phase(
+                        self.phase_distances.push(d);
+                        let mut oscillating = false;
+                        if let Some(v) = &self.vs {
+                            let n = self.phase_distances.len();
+                            if n > v.oscillation_phases
+                                && self.phase_distances[n - 1 - v.oscillation_phases] - d
+                                    < v.oscillation_mm * 1e-3
+                            {
+                                oscillating = true;
+                                self.oscillations += 1;
+                            }
+                        }
+                        let plan = plan_phase_with(
                             model,
                             &self.task,
                             &self.params,
+                            self.vs.as_ref(),
+                            &self.known,
+                            oscillating,
                             &base,
                             &self.targets,
                             self.phase,
@@ -451,10 +760,11 @@ impl Planner for ProgressiveGa {
                         );
                         self.phase_times.push(t0.elapsed().as_secs_f64());
                         cmd.phase = Some(format!(
-                            "GA phase {}: cup {:.1} mm from the target, plan ends {:.1} mm from it",
+                            "GA phase {}: cup {:.1} mm from the target, plan ends {:.1} mm from it{}",
                             self.phase,
                             d * 1e3,
-                            plan.distance * 1e3
+                            plan.distance * 1e3,
+                            if oscillating { "; oscillation detected: elitist model abandoned" } else { "" }
                         ));
                         cmd.progress = plan.generations.clone();
                         self.history.extend(plan.generations);

@@ -169,6 +169,9 @@ pub struct TaskSpec {
     /// GA parameters (defaults in `plan::progressive_ga::GaParams`).
     #[serde(default)]
     pub ga: Option<crate::plan::progressive_ga::GaParams>,
+    /// Variable-structure GA rules and weights (defaults in `plan::progressive_ga::VsParams`).
+    #[serde(default)]
+    pub vsga: Option<crate::plan::progressive_ga::VsParams>,
 }
 
 /// Put `limb`'s cup face on `target` (world, m) within `tolerance` (m).
@@ -530,7 +533,7 @@ impl Validator<'_> {
                     return Err(self.bad("task", "has no step"));
                 }
             }
-            "progressive_ga" => {
+            "progressive_ga" | "vsga" => {
                 let r =
                     f.task.reach.as_ref().ok_or_else(|| {
                         self.bad("task.reach", "the GA planners need a reach task")
@@ -571,7 +574,7 @@ impl Validator<'_> {
             other => {
                 return Err(self.bad(
                     "task.planner",
-                    format!("unknown planner '{other}' (available: script, progressive_ga)"),
+                    format!("unknown planner '{other}' (available: script, progressive_ga, vsga)"),
                 ));
             }
         }
