@@ -321,3 +321,53 @@ fn describe_model(m: &RobotModel) -> String {
     let _ = writeln!(s, "paper joint map (moving limb): {}", map.join(", "));
     s
 }
+
+/// `trilimb compare SCENARIO --planners a,b --seeds A..B [--json]`: 0 when it ran, 2 on bad
+/// input.
+pub fn compare(path: &Path, planners: &str, seeds: &str, json: bool) -> u8 {
+    let loaded =
+        Scenario::load(path).and_then(|sc| RobotModel::load(&sc.model_path).map(|m| (sc, m)));
+    let (sc, model) = match loaded {
+        Ok(x) => x,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return if e.is_bad_input() { EXIT_BAD_INPUT } else { 1 };
+        }
+    };
+    let planners: Vec<String> = planners
+        .split(',')
+        .map(|p| p.trim().to_string())
+        .filter(|p| !p.is_empty())
+        .collect();
+    for p in &planners {
+        if !["progressive_ga", "vsga"].contains(&p.as_str()) {
+            eprintln!("error: --planners: '{p}' is not a reach planner (progressive_ga, vsga)");
+            return EXIT_BAD_INPUT;
+        }
+    }
+    if sc.task.reach.is_none() {
+        eprintln!(
+            "error: {}: task.reach: compare needs a reach task",
+            path.display()
+        );
+        return EXIT_BAD_INPUT;
+    }
+    let range: Option<(u64, u64)> = seeds
+        .split_once("..")
+        .and_then(|(a, b)| Some((a.trim().parse().ok()?, b.trim().parse().ok()?)));
+    let Some((a, b)) = range.filter(|(a, b)| a < b) else {
+        eprintln!("error: --seeds: '{seeds}' is not a range A..B with A < B (B excluded)");
+        return EXIT_BAD_INPUT;
+    };
+    let seeds: Vec<u64> = (a..b).collect();
+    let (runs, summaries) = crate::compare::compare(&model, &sc, &planners, &seeds);
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({"scenario": sc.name, "summary": summaries, "runs": runs})
+        );
+    } else {
+        print!("{}", crate::compare::table(&sc.name, &summaries));
+    }
+    0
+}

@@ -6,6 +6,7 @@
 //! a time; [`verdict`] judges the run.
 
 pub mod cli;
+pub mod compare;
 pub mod error;
 pub mod kin;
 pub mod model;

@@ -44,6 +44,18 @@ enum Cmd {
         #[arg(long)]
         fk: Option<PathBuf>,
     },
+    /// Run a reach scenario with several planners and seeds and compare them.
+    Compare {
+        scenario: PathBuf,
+        /// Comma-separated planners (progressive_ga, vsga).
+        #[arg(long, default_value = "progressive_ga,vsga")]
+        planners: String,
+        /// Seeds A..B (B excluded).
+        #[arg(long, default_value = "0..10")]
+        seeds: String,
+        #[arg(long)]
+        json: bool,
+    },
     /// Summarise a recorded MCAP log.
     Inspect {
         log: PathBuf,
@@ -78,6 +90,12 @@ fn main() -> ExitCode {
         }),
         Cmd::Inspect { log, json } => trilimb::cli::inspect(&log, json),
         Cmd::Model { model, fk } => trilimb::cli::model(&model, fk.as_deref()),
+        Cmd::Compare {
+            scenario,
+            planners,
+            seeds,
+            json,
+        } => trilimb::cli::compare(&scenario, &planners, &seeds, json),
     };
     ExitCode::from(code)
 }

@@ -162,6 +162,7 @@ pub fn run_observed(
     let mut notified = 0usize;
     let checker = Checker::new(model);
     let mut planned_for: Vec<String> = Vec::new();
+    let mut prev_reach: Option<(Vector3<f64>, Vec<f64>)> = None;
     observer.start(model, sc, &sim, seed);
 
     for step in 0..total_steps {
@@ -286,8 +287,21 @@ pub fn run_observed(
             }
             if let Some(r) = &sc.criteria.cup_reaches {
                 let li = model.limb_id(&r.limb).unwrap_or(0);
-                let d = (sim.cup_face(model, li).0 - Vector3::from(r.target)).norm();
+                let face = sim.cup_face(model, li).0;
+                let d = (face - Vector3::from(r.target)).norm();
                 metrics.reach_distance = metrics.reach_distance.min(d);
+                if d <= r.tolerance && metrics.reach_time.is_none() {
+                    metrics.reach_time = Some(t);
+                }
+                if let Some((pf, pq)) = &prev_reach {
+                    metrics.cup_path_length += (face - pf).norm();
+                    metrics.joint_travel += model.limbs[li]
+                        .worm
+                        .iter()
+                        .map(|&j| (q[j] - pq[j]).abs())
+                        .sum::<f64>();
+                }
+                prev_reach = Some((face, q.clone()));
             }
             for (j, jt) in model.joints.iter().enumerate() {
                 if jt.drive == JointDrive::Worm {
@@ -313,7 +327,13 @@ pub fn run_observed(
                     CupCommand::Release(l) => sim.release_cup(model, l),
                 }
             }
+            if let Some(pt) = cmd.plan_time {
+                metrics.plan_times.push(pt);
+            }
             if let Some(p) = &cmd.phase {
+                if p.contains("oscillation detected") {
+                    metrics.oscillations += 1;
+                }
                 let e = Event {
                     time: t,
                     kind: EventKind::Phase { label: p.clone() },

@@ -72,6 +72,16 @@ pub struct Metrics {
     pub stalls: Vec<String>,
     /// m, closest approach of the `cup_reaches` cup to its target.
     pub reach_distance: f64,
+    /// s, first time the `cup_reaches` cup was within tolerance.
+    pub reach_time: Option<f64>,
+    /// m, distance the `cup_reaches` cup travelled.
+    pub cup_path_length: f64,
+    /// rad, summed travel of that limb's worm joints.
+    pub joint_travel: f64,
+    /// s, wall time of each planning phase.
+    pub plan_times: Vec<f64>,
+    /// How often a planner reported an oscillation.
+    pub oscillations: usize,
     /// rad, largest excursion of a worm joint past a limit, and the joint.
     pub limit_excess: f64,
     pub limit_joint: String,

@@ -67,3 +67,40 @@ fn model_fk_gives_every_link_pose_per_configuration() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn compare_reports_each_planner_over_the_seeds() {
+    let o = Command::new(bin())
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args([
+            "compare",
+            "worlds/reach_static.toml",
+            "--planners",
+            "progressive_ga,vsga",
+            "--seeds",
+            "1..3",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["runs"].as_array().unwrap().len(), 4);
+    let s = v["summary"].as_array().unwrap();
+    assert_eq!(s.len(), 2);
+    for m in s {
+        assert_eq!(m["runs"], 2);
+        assert!(m["plan_ms_per_phase"].as_f64().unwrap() > 0.0);
+    }
+    let bad = Command::new(bin())
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["compare", "worlds/reach_static.toml", "--seeds", "5..2"])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+}

@@ -84,6 +84,8 @@ pub struct Command {
     pub progress: Vec<GenerationStat>,
     /// A newly planned cup path (world points, m).
     pub cup_path: Option<Vec<Vector3<f64>>>,
+    /// Wall time (s) of a planning phase finished this tick.
+    pub plan_time: Option<f64>,
 }
 
 /// One generation of a GA search, as logged on `/planner`.

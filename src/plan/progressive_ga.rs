@@ -759,6 +759,7 @@ impl Planner for ProgressiveGa {
                             &mut self.rng,
                         );
                         self.phase_times.push(t0.elapsed().as_secs_f64());
+                        cmd.plan_time = Some(t0.elapsed().as_secs_f64());
                         cmd.phase = Some(format!(
                             "GA phase {}: cup {:.1} mm from the target, plan ends {:.1} mm from it{}",
                             self.phase,
