@@ -158,3 +158,22 @@ fn the_plain_progressive_ga_does_not_avoid_the_obstacle() {
     let r = run(&model, &sc, &RunOptions::default());
     assert!(!r.verdict.passed());
 }
+
+#[test]
+fn vsga_passes_both_method_a_scenarios_for_ten_seeds() {
+    for name in ["reach_static", "reach_dynamic"] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("worlds")
+            .join(format!("{name}.toml"));
+        let sc = Scenario::load(&path).unwrap();
+        let model = RobotModel::load(&sc.model_path).unwrap();
+        let seeds: Vec<u64> = (0..10).collect();
+        let (runs, _) = trilimb::compare::compare(&model, &sc, &["vsga".to_string()], &seeds);
+        let failed: Vec<(u64, &Vec<String>)> = runs
+            .iter()
+            .filter(|r| !r.passed)
+            .map(|r| (r.seed, &r.failed_criteria))
+            .collect();
+        assert!(failed.is_empty(), "{name}: {failed:?}");
+    }
+}

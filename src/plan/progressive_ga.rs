@@ -63,7 +63,7 @@ impl Default for GaParams {
             c_max: 1.0,
             max_phases: 40,
             follow_deg: 0.5,
-            exec_speed: 0.4,
+            exec_speed: 0.25,
             min_step_deg: 0.1,
         }
     }
