@@ -38,6 +38,8 @@ pub struct RunArgs {
     pub out: Option<PathBuf>,
     pub record: bool,
     pub command_line: String,
+    /// s of wall time before the run is stopped with the verdict `timeout`.
+    pub max_wall: f64,
 }
 
 /// `trilimb run`: returns 0 pass, 1 fail, 2 bad input.
@@ -80,6 +82,7 @@ pub fn run(args: &RunArgs) -> u8 {
         seed: args.seed,
         progress: args.progress,
         stop: Some(stop_flag()),
+        max_wall: Some(args.max_wall),
     };
     let observer: &mut dyn RunObserver = match recorder.as_mut() {
         Some(r) => r,

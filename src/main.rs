@@ -34,6 +34,9 @@ enum Cmd {
         /// Do not record.
         #[arg(long)]
         no_record: bool,
+        /// Wall-clock limit (s): a run still going then ends with the verdict `timeout`.
+        #[arg(long, default_value_t = 600.0)]
+        max_wall: f64,
     },
     /// Print the robot model, or with --fk the world pose of every link per configuration.
     Model {
@@ -80,6 +83,7 @@ fn main() -> ExitCode {
             quiet,
             out,
             no_record,
+            max_wall,
         } => trilimb::cli::run(&trilimb::cli::RunArgs {
             scenario,
             seed,
@@ -87,6 +91,7 @@ fn main() -> ExitCode {
             out,
             record: !no_record,
             command_line: std::env::args().collect::<Vec<_>>().join(" "),
+            max_wall,
         }),
         Cmd::Inspect { log, json } => trilimb::cli::inspect(&log, json),
         Cmd::Model { model, fk } => trilimb::cli::model(&model, fk.as_deref()),

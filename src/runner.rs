@@ -27,6 +27,8 @@ pub struct RunOptions {
     pub progress: bool,
     /// Set from outside (e.g. a signal handler) to stop the run early.
     pub stop: Option<Arc<AtomicBool>>,
+    /// Wall-clock limit (s): a run still going then ends with the verdict `timeout`.
+    pub max_wall: Option<f64>,
 }
 
 /// What a run produced.
@@ -172,6 +174,13 @@ pub fn run_observed(
                     stopped = Some(Status::Interrupted);
                     break;
                 }
+            }
+            if opts
+                .max_wall
+                .is_some_and(|m| wall.elapsed().as_secs_f64() > m)
+            {
+                stopped = Some(Status::Timeout);
+                break;
             }
             sim.update_cups(model);
             let t = sim.time();

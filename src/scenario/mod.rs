@@ -364,7 +364,18 @@ pub struct Scenario {
 impl Scenario {
     pub fn load(path: &Path) -> Result<Scenario> {
         let text = read_text(path, MAX_SCENARIO_BYTES)?;
-        Scenario::parse(path, text)
+        let sc = Scenario::parse(path, text)?;
+        if !sc.model_path.is_file() {
+            let v = Validator {
+                path,
+                text: &sc.text,
+            };
+            return Err(v.bad(
+                "robot.model",
+                format!("model file {} does not exist", sc.model_path.display()),
+            ));
+        }
+        Ok(sc)
     }
 
     /// Parses and validates `text` as if read from `path`.

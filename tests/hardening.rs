@@ -1,0 +1,141 @@
+//! Faults: the watchdog, a killed process's log, and determinism of every bundled
+//! scenario.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_trilimb")
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("trilimb-hard-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn long_stand(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(root().join("worlds/stand.toml"))
+        .unwrap()
+        .replace("duration = 10.5", "duration = 600.0")
+        .replace("duration = 10.0", "duration = 599.0")
+        .replace("../models", &root().join("models").display().to_string());
+    let p = dir.join("long.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn topics(bytes: &[u8]) -> (Vec<(String, Vec<u8>)>, Option<String>) {
+    let mut out = Vec::new();
+    let mut err = None;
+    for m in mcap::MessageStream::new(bytes).unwrap() {
+        match m {
+            Ok(m) => out.push((m.channel.topic.clone(), m.data.to_vec())),
+            Err(e) => {
+                err = Some(e.to_string());
+                break;
+            }
+        }
+    }
+    (out, err)
+}
+
+#[test]
+fn the_watchdog_ends_a_long_run_with_the_verdict_timeout() {
+    let d = tmp("watchdog");
+    let out = d.join("w.mcap");
+    let o = Command::new(bin())
+        .args(["run", "-q", "--max-wall", "1"])
+        .arg(long_stand(&d))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{stdout}");
+    assert!(stdout.starts_with("FAIL (timeout)"), "{stdout}");
+    let (msgs, err) = topics(&std::fs::read(&out).unwrap());
+    assert!(err.is_none());
+    let v: serde_json::Value =
+        serde_json::from_slice(&msgs.iter().find(|m| m.0 == "/verdict").unwrap().1).unwrap();
+    assert_eq!(v["status"], "timeout");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[cfg(unix)]
+#[test]
+fn a_killed_run_leaves_a_log_readable_up_to_its_last_complete_chunk() {
+    let d = tmp("sigkill");
+    let out = d.join("k.mcap");
+    let mut child = Command::new(bin())
+        .args(["run", "-q"])
+        .arg(long_stand(&d))
+        .arg("--out")
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Long enough for several 256 kB chunks to be written.
+    std::thread::sleep(std::time::Duration::from_secs(6));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let bytes = std::fs::read(&out).unwrap();
+    assert!(
+        mcap::read::Summary::read(&bytes).ok().flatten().is_none(),
+        "a killed run has no summary"
+    );
+    let (msgs, _) = topics(&bytes);
+    let tf = msgs.iter().filter(|m| m.0 == "/tf").count();
+    assert!(tf > 100, "only {tf} /tf messages readable");
+    assert!(msgs.iter().any(|m| m.0 == "/robot_description"));
+    // inspect reads it too and says it is not finished.
+    let o = Command::new(bin())
+        .arg("inspect")
+        .arg(&out)
+        .arg("--json")
+        .output()
+        .unwrap();
+    let rep: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(rep["finished"], false);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn every_bundled_scenario_records_the_same_messages_twice() {
+    let d = tmp("determinism");
+    let mut names: Vec<PathBuf> = std::fs::read_dir(root().join("worlds"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    names.sort();
+    assert!(names.len() >= 7);
+    std::thread::scope(|s| {
+        for sc in &names {
+            let d = &d;
+            s.spawn(move || {
+                let stem = sc.file_stem().unwrap().to_string_lossy().to_string();
+                let logs: Vec<Vec<(String, Vec<u8>)>> = (0..2)
+                    .map(|i| {
+                        let out = d.join(format!("{stem}-{i}.mcap"));
+                        Command::new(bin())
+                            .args(["run", "-q"])
+                            .arg(sc)
+                            .arg("--out")
+                            .arg(&out)
+                            .output()
+                            .unwrap();
+                        topics(&std::fs::read(&out).unwrap()).0
+                    })
+                    .collect();
+                assert_eq!(logs[0].len(), logs[1].len(), "{stem}");
+                assert!(logs[0] == logs[1], "{stem}: recordings differ");
+            });
+        }
+    });
+    let _ = std::fs::remove_dir_all(&d);
+}
