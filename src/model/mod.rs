@@ -186,6 +186,19 @@ impl RobotModel {
         build(sidecar_path, &sidecar_text, side, &urdf_path, urdf_text)
     }
 
+    /// Builds a model from the sidecar and URDF texts as if read from those paths (the
+    /// sidecar's `urdf` key is not followed). For tools and fuzzing.
+    pub fn from_texts(
+        sidecar_path: &Path,
+        sidecar_text: &str,
+        urdf_path: &Path,
+        urdf_text: String,
+    ) -> Result<RobotModel> {
+        let side: sidecar::SidecarFile = toml::from_str(sidecar_text)
+            .map_err(|e| crate::scenario::toml_error(sidecar_path, sidecar_text, &e))?;
+        build(sidecar_path, sidecar_text, side, urdf_path, urdf_text)
+    }
+
     pub fn link_id(&self, name: &str) -> Option<LinkId> {
         self.links.iter().position(|l| l.name == name)
     }
