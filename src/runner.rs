@@ -13,8 +13,6 @@ use crate::sim::{CupState, Event, EventKind, Sim};
 use crate::verdict::{judge, Metrics, Status, Verdict};
 
 use nalgebra::Vector3;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
@@ -141,8 +139,7 @@ pub fn run_observed(
 ) -> RunResult {
     let wall = std::time::Instant::now();
     let seed = opts.seed.unwrap_or(sc.seed);
-    // The one RNG of the run; the scripted planner draws nothing from it, later planners do.
-    let _rng = ChaCha8Rng::seed_from_u64(seed);
+    // The seed is the run's only source of randomness: the GA planners seed their RNG from it.
     let mut sim = Sim::new(model, sc);
     let mut planner = make_planner(model, sc, seed);
     let control_every = (1.0 / (sc.sim.dt * sc.sim.control_rate)).round() as u64;
