@@ -851,9 +851,8 @@ impl Sim {
         }
     }
 
-    /// Roll, pitch and yaw (rad) of a limb's ankle ball joint: the cup's rotation relative
-    /// to the shank's ankle frame, decomposed in the URDF's axis order (x, then y, then z).
-    fn ball_angles(&self, joint: ImpulseJointHandle) -> [f64; 3] {
+    /// The cup's rotation relative to the shank's ankle frame, for a limb's ball joint.
+    fn ball_rotation(&self, joint: ImpulseJointHandle) -> UnitQuaternion<f64> {
         let jt = self
             .world
             .impulse_joints
@@ -861,8 +860,13 @@ impl Sim {
             .expect("ankle joint exists");
         let p1 = pose_to_na(self.world.bodies[jt.body1()].position());
         let p2 = pose_to_na(self.world.bodies[jt.body2()].position());
-        let rel = (p1 * pose_to_na(&jt.data.local_frame1)).rotation.inverse() * p2.rotation;
-        xyz_angles(&rel)
+        (p1 * pose_to_na(&jt.data.local_frame1)).rotation.inverse() * p2.rotation
+    }
+
+    /// Roll, pitch and yaw (rad) of a limb's ankle ball joint, decomposed in the URDF's
+    /// axis order (x, then y, then z).
+    fn ball_angles(&self, joint: ImpulseJointHandle) -> [f64; 3] {
+        xyz_angles(&self.ball_rotation(joint))
     }
 
     /// Brakes (or frees) an ankle ball joint: braked, stiff angular motors hold the angles
@@ -875,15 +879,7 @@ impl Sim {
         joint: ImpulseJointHandle,
         on: bool,
     ) {
-        let jt = self
-            .world
-            .impulse_joints
-            .get(joint)
-            .expect("ankle joint exists");
-        let p1 = pose_to_na(self.world.bodies[jt.body1()].position());
-        let p2 = pose_to_na(self.world.bodies[jt.body2()].position());
-        let f1 = pose_to_na(&jt.data.local_frame1);
-        let rel = (p1 * f1).rotation.inverse() * p2.rotation;
+        let rel = self.ball_rotation(joint);
         let q = rel.quaternion();
         let sign = if q.w < 0.0 { -1.0 } else { 1.0 };
         let measure = |v: f64| 2.0 * (sign * v).clamp(-1.0, 1.0).asin();
