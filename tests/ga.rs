@@ -184,6 +184,30 @@ mod vsga_rules {
         }
     }
 
+    /// One VSGA phase from the stand pose toward `t`.
+    fn phase(
+        t: &ReachTask,
+        p: &GaParams,
+        vs: &VsParams,
+        obstacles: &[trilimb::kin::check::KnownObstacle],
+        oscillating: bool,
+        rng: &mut ChaCha8Rng,
+    ) -> trilimb::plan::progressive_ga::PhasePlan {
+        let (m, base, q) = setup();
+        plan_phase_with(
+            &m,
+            t,
+            p,
+            Some(vs),
+            obstacles,
+            oscillating,
+            &base,
+            &q,
+            0,
+            rng,
+        )
+    }
+
     fn fired(plan: &trilimb::plan::progressive_ga::PhasePlan, rule: &str) -> usize {
         plan.generations
             .iter()
@@ -193,19 +217,14 @@ mod vsga_rules {
 
     #[test]
     fn expectation_selection_and_adaptive_rates_fire_when_switched_on_and_not_otherwise() {
-        let (m, base, q) = setup();
         let t = task(Vector3::new(0.17, 0.03, 0.12));
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let on = plan_phase_with(
-            &m,
+        let on = phase(
             &t,
             &GaParams::default(),
-            Some(&VsParams::default()),
+            &VsParams::default(),
             &[],
             false,
-            &base,
-            &q,
-            0,
             &mut rng,
         );
         assert_eq!(fired(&on, "expectation_selection"), 30);
@@ -219,18 +238,7 @@ mod vsga_rules {
             adaptive: false,
             ..VsParams::default()
         };
-        let plan = plan_phase_with(
-            &m,
-            &t,
-            &GaParams::default(),
-            Some(&off),
-            &[],
-            false,
-            &base,
-            &q,
-            0,
-            &mut rng,
-        );
+        let plan = phase(&t, &GaParams::default(), &off, &[], false, &mut rng);
         assert_eq!(
             fired(&plan, "expectation_selection") + fired(&plan, "adaptive_pc_pm"),
             0
@@ -240,32 +248,23 @@ mod vsga_rules {
 
     #[test]
     fn the_elitist_model_is_abandoned_only_when_oscillating() {
-        let (m, base, q) = setup();
         let t = task(Vector3::new(0.17, 0.03, 0.12));
         let mut rng = ChaCha8Rng::seed_from_u64(2);
-        let osc = plan_phase_with(
-            &m,
+        let osc = phase(
             &t,
             &GaParams::default(),
-            Some(&VsParams::default()),
+            &VsParams::default(),
             &[],
             true,
-            &base,
-            &q,
-            0,
             &mut rng,
         );
         assert_eq!(fired(&osc, "abandon_elitism"), 30);
-        let calm = plan_phase_with(
-            &m,
+        let calm = phase(
             &t,
             &GaParams::default(),
-            Some(&VsParams::default()),
+            &VsParams::default(),
             &[],
             false,
-            &base,
-            &q,
-            0,
             &mut rng,
         );
         assert_eq!(fired(&calm, "abandon_elitism"), 0);
@@ -291,16 +290,12 @@ mod vsga_rules {
         };
         let t = task(Vector3::new(0.17, 0.03, 0.12));
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let plan = plan_phase_with(
-            &m,
+        let plan = phase(
             &t,
             &GaParams::default(),
-            Some(&VsParams::default()),
+            &VsParams::default(),
             std::slice::from_ref(&ball),
             false,
-            &base,
-            &q,
-            0,
             &mut rng,
         );
         assert_eq!(fired(&plan, "repopulate"), 30);
@@ -309,16 +304,12 @@ mod vsga_rules {
             repopulate: false,
             ..VsParams::default()
         };
-        let plan = plan_phase_with(
-            &m,
+        let plan = phase(
             &t,
             &GaParams::default(),
-            Some(&off),
+            &off,
             std::slice::from_ref(&ball),
             false,
-            &base,
-            &q,
-            0,
             &mut rng,
         );
         assert_eq!(fired(&plan, "repopulate"), 0);

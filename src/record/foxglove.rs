@@ -231,6 +231,20 @@ pub struct Log {
     pub line: u32,
 }
 
+impl Log {
+    /// A trilimb log line (no source file or line).
+    pub fn new(timestamp: Time, level: u8, message: String) -> Log {
+        Log {
+            timestamp,
+            level,
+            message,
+            name: "trilimb".into(),
+            file: String::new(),
+            line: 0,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct PosesInFrame {
     pub timestamp: Time,

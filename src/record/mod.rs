@@ -411,30 +411,20 @@ impl RunObserver for Recorder {
                 ),
             ]),
         };
+        let file_name = |p: &Path| {
+            p.file_name()
+                .map(|f| f.to_string_lossy().to_string())
+                .unwrap_or_default()
+        };
         let attachments = [
+            (file_name(&sc.path), "application/toml", sc.text.as_bytes()),
             (
-                sc.path
-                    .file_name()
-                    .map(|f| f.to_string_lossy().to_string())
-                    .unwrap_or_default(),
-                "application/toml",
-                sc.text.as_bytes(),
-            ),
-            (
-                model
-                    .urdf_path
-                    .file_name()
-                    .map(|f| f.to_string_lossy().to_string())
-                    .unwrap_or_default(),
+                file_name(&model.urdf_path),
                 "application/xml",
                 model.urdf_text.as_bytes(),
             ),
             (
-                model
-                    .sidecar_path
-                    .file_name()
-                    .map(|f| f.to_string_lossy().to_string())
-                    .unwrap_or_default(),
+                file_name(&model.sidecar_path),
                 "application/toml",
                 model.sidecar_text.as_bytes(),
             ),
@@ -689,15 +679,11 @@ impl RunObserver for Recorder {
             EventKind::PhysicsDiverged { .. } => level::ERROR,
             _ => level::INFO,
         };
-        let log = Log {
-            timestamp: Time::from_secs(e.time),
-            level,
-            message: e.kind.to_string(),
-            name: "trilimb".into(),
-            file: String::new(),
-            line: 0,
-        };
-        self.write(ch, e.time, &log);
+        self.write(
+            ch,
+            e.time,
+            &Log::new(Time::from_secs(e.time), level, e.kind.to_string()),
+        );
     }
 
     fn finish(&mut self, verdict: &Verdict, _metrics: &Metrics, time: f64) {
@@ -706,18 +692,11 @@ impl RunObserver for Recorder {
         };
         let ts = Time::from_secs(time);
         for c in verdict.criteria.iter().filter(|c| !c.passed) {
-            let log = Log {
-                timestamp: ts,
-                level: level::ERROR,
-                message: format!(
-                    "criterion {} failed: {} (expected {})",
-                    c.name, c.measured, c.expected
-                ),
-                name: "trilimb".into(),
-                file: String::new(),
-                line: 0,
-            };
-            self.write(ch.0, time, &log);
+            let message = format!(
+                "criterion {} failed: {} (expected {})",
+                c.name, c.measured, c.expected
+            );
+            self.write(ch.0, time, &Log::new(ts, level::ERROR, message));
         }
         let label = verdict.status.label();
         let level = if verdict.status == Status::Pass {
@@ -728,14 +707,7 @@ impl RunObserver for Recorder {
         self.write(
             ch.0,
             time,
-            &Log {
-                timestamp: ts,
-                level,
-                message: format!("verdict: {label}"),
-                name: "trilimb".into(),
-                file: String::new(),
-                line: 0,
-            },
+            &Log::new(ts, level, format!("verdict: {label}")),
         );
         self.write(ch.1, time, &VerdictMessage::new(ts, verdict));
         if let Err(e) = self.close() {
