@@ -4,6 +4,7 @@
 use crate::kin::check::{Checker, Environment, KnownObstacle};
 use crate::model::{JointDrive, RobotModel};
 use crate::plan::progressive_ga::{ProgressiveGa, ReachTask};
+use crate::plan::two_grade::{ClimbMove, TwoGrade};
 use crate::plan::{
     script::ScriptPlanner, Command, CupCommand, CupView, Observation, PerceivedObstacle, Planner,
     Problem, Status as PlanStatus, Termination,
@@ -120,6 +121,32 @@ pub fn make_planner(model: &RobotModel, sc: &Scenario, seed: u64) -> Box<dyn Pla
                 Box::new(ProgressiveGa::new(model, task, ga, seed))
             }
         }
+        ("two_grade", _) => {
+            let moves = sc
+                .task
+                .climb
+                .as_ref()
+                .map(|c| {
+                    c.moves
+                        .iter()
+                        .map(|m| ClimbMove {
+                            limb: model.limb_id(&m.limb).unwrap_or(0),
+                            target: Vector3::from(m.target),
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
+            let mut params = sc.task.two_grade.unwrap_or_default();
+            if sc.task.compliance.as_ref().is_some_and(|c| !c.enabled) {
+                params.compliance = false;
+            }
+            Box::new(TwoGrade::new(
+                moves,
+                params,
+                sc.compliance_rules.clone(),
+                seed,
+            ))
+        }
         // Validation admits only the planners listed here.
         _ => Box::new(ScriptPlanner::new(sc.task.step.clone())),
     }
@@ -140,6 +167,8 @@ pub fn run_observed(
     let wall = std::time::Instant::now();
     let seed = opts.seed.unwrap_or(sc.seed);
     // The seed is the run's only source of randomness: the GA planners seed their RNG from it.
+    let seeded = sc.for_seed(seed);
+    let sc = &seeded;
     let mut sim = Sim::new(model, sc);
     let mut planner = make_planner(model, sc, seed);
     let control_every = (1.0 / (sc.sim.dt * sc.sim.control_rate)).round() as u64;
@@ -150,6 +179,7 @@ pub fn run_observed(
     let mut metrics = Metrics {
         reach_distance: f64::INFINITY,
         min_clearance: f64::INFINITY,
+        min_surface_gap: f64::INFINITY,
         ..Metrics::default()
     };
     let mut events: Vec<Event> = Vec::new();
@@ -160,6 +190,13 @@ pub fn run_observed(
     let mut last_progress = 0u64;
     let mut notified = 0usize;
     let checker = Checker::new(model);
+    let static_env = environment(&sim, &[]);
+    let non_cup_links: Vec<(usize, ())> = (0..model.links.len())
+        .filter(|l| {
+            !model.links[*l].collision.is_empty() && !model.limbs.iter().any(|b| b.cup_link == *l)
+        })
+        .map(|l| (l, ()))
+        .collect();
     let mut planned_for: Vec<String> = Vec::new();
     let mut prev_reach: Option<(Vector3<f64>, Vec<f64>)> = None;
     observer.start(model, sc, &sim, seed);
@@ -318,7 +355,17 @@ pub fn run_observed(
                     }
                 }
             }
-            if sc.criteria.no_collision.is_some() {
+            if sc.criteria.surface_clearance.is_some() {
+                let poses = sim.link_poses();
+                for (l, _) in non_cup_links.iter() {
+                    let g = checker.surface_gap(&poses, &[*l], &static_env);
+                    if g < metrics.min_surface_gap {
+                        metrics.min_surface_gap = g;
+                        metrics.min_surface_gap_link = model.links[*l].name.clone();
+                    }
+                }
+            }
+            if sc.criteria.no_collision.is_some() || sc.criteria.min_clearance.is_some() {
                 if let Some((d, link, _)) = sim.clearance(model) {
                     if d < metrics.min_clearance {
                         metrics.min_clearance = d;
@@ -405,6 +452,17 @@ pub fn run_observed(
         if let EventKind::WormStalled { joint, .. } = &e.kind {
             metrics.stalls.push(format!("{joint} at {:.3} s", e.time));
         }
+    }
+    for c in sc.criteria.cup_on.iter().flatten() {
+        let li = model.limb_id(&c.limb).unwrap_or(0);
+        let (surface, d) = match sim.cups[li].state {
+            CupState::Attached { surface, .. } => (
+                Some(sim.surfaces[surface].name.clone()),
+                (sim.cup_face(model, li).0 - Vector3::from(c.target)).norm(),
+            ),
+            _ => (None, f64::NAN),
+        };
+        metrics.cup_on.push((c.limb.clone(), surface, d));
     }
     for c in sc.criteria.cup_at.iter().flatten() {
         let li = model.limb_id(&c.limb).unwrap_or(0);

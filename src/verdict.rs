@@ -85,6 +85,11 @@ pub struct Metrics {
     /// rad, largest excursion of a worm joint past a limit, and the joint.
     pub limit_excess: f64,
     pub limit_joint: String,
+    /// (limb, surface it holds on at the end, face distance from the `cup_on` target m).
+    pub cup_on: Vec<(String, Option<String>, f64)>,
+    /// m, smallest gap between a non-cup link and the floor or wall, and the link.
+    pub min_surface_gap: f64,
+    pub min_surface_gap_link: String,
     /// m, smallest robot–obstacle clearance seen (infinite without obstacles), and the link.
     pub min_clearance: f64,
     pub min_clearance_link: String,
@@ -234,6 +239,47 @@ pub fn judge(
                 "within limits".into()
             },
             "every worm joint within its limits (0.1 deg)".into(),
+        );
+    }
+    if let Some(lim) = c.min_clearance {
+        let measured = if m.min_clearance.is_finite() {
+            format!("{:.1} mm ({})", m.min_clearance * 1e3, m.min_clearance_link)
+        } else {
+            "no obstacle appeared".to_string()
+        };
+        push(
+            "min_clearance",
+            m.min_clearance >= lim,
+            measured,
+            format!(">= {:.1} mm", lim * 1e3),
+        );
+    }
+    if let Some(lim) = c.surface_clearance {
+        push(
+            "surface_clearance",
+            m.min_surface_gap >= lim,
+            format!(
+                "{:.1} mm ({})",
+                m.min_surface_gap * 1e3,
+                m.min_surface_gap_link
+            ),
+            format!(">= {:.1} mm", lim * 1e3),
+        );
+    }
+    for a in c.cup_on.iter().flatten() {
+        let got = m.cup_on.iter().find(|(l, _, _)| *l == a.limb);
+        let (passed, measured) = match got {
+            Some((_, Some(s), d)) => (
+                *s == a.surface && *d <= a.tolerance,
+                format!("on the {s}, {:.2} mm from the target", d * 1e3),
+            ),
+            _ => (false, "not attached".to_string()),
+        };
+        push(
+            &format!("cup_on[{}]", a.limb),
+            passed,
+            measured,
+            format!("on the {} within {:.1} mm", a.surface, a.tolerance * 1e3),
         );
     }
     if c.no_collision == Some(true) {

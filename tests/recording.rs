@@ -120,6 +120,8 @@ fn recording_has_the_channels_schemas_and_valid_messages() {
         ("/plan", "foxglove.PosesInFrame"),
         ("/plan/cup_path", "foxglove.PosesInFrame"),
         ("/planner", "trilimb.PlannerProgress"),
+        ("/compliance", "trilimb.Compliance"),
+        ("/plan/objective", "trilimb.Objective"),
         ("/verdict", "trilimb.Verdict"),
     ]);
     let got: BTreeMap<&str, &str> = schemas

@@ -234,6 +234,32 @@ impl<'m> Checker<'m> {
         r
     }
 
+    /// m: the smallest height of `links`' collision shapes above any steel surface
+    /// (negative inside one), by parry support points; infinite without shapes.
+    pub fn surface_gap(
+        &self,
+        poses: &[Isometry3<f64>],
+        links: &[LinkId],
+        env: &Environment,
+    ) -> f64 {
+        let mut gap = f64::INFINITY;
+        for &link in links {
+            for (shape, local) in &self.shapes[link] {
+                let Some(sm) = shape.as_support_map() else {
+                    continue;
+                };
+                let pose = to_pose(&(poses[link] * local));
+                for (n, p) in &env.planes {
+                    let dir = Vector::new(-n.x as f32, -n.y as f32, -n.z as f32);
+                    let deepest = sm.support_point(&pose, dir);
+                    let h = (deepest - Vector::new(p.x as f32, p.y as f32, p.z as f32)).dot(-dir);
+                    gap = gap.min(h as f64);
+                }
+            }
+        }
+        gap
+    }
+
     /// Checks the straight joint-space motion from `a` to `b` (base interpolated too) at
     /// `resolution` (rad, largest joint step between checks). Returns the first invalid
     /// state's fraction of the way and report.

@@ -4,7 +4,7 @@
 pub mod check;
 
 use crate::model::{LinkId, RobotModel};
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 
 /// World poses of every link for a base pose and a joint vector (`q[j]` for joint `j`, rad).
 pub fn forward(model: &RobotModel, base: &Isometry3<f64>, q: &[f64]) -> Vec<Isometry3<f64>> {
@@ -124,6 +124,23 @@ pub fn ankle_over_face(
     normal: &Vector3<f64>,
 ) -> Vector3<f64> {
     face + normal * model.cup_geom.face_offset
+}
+
+/// The ankle angles (roll about the shank, pitch, yaw; rad) that hold `limb`'s cup at the
+/// world rotation `cup`, given link poses computed with that ankle at zero. The model's
+/// ankle is roll (x), pitch (y), yaw (z) in series with coincident frames, so this is an
+/// intrinsic x-y-z Euler decomposition of the cup's rotation relative to the shank end.
+pub fn ankle_angles(
+    model: &RobotModel,
+    limb: usize,
+    poses_zero_ankle: &[Isometry3<f64>],
+    cup: &UnitQuaternion<f64>,
+) -> [f64; 3] {
+    let r0 = poses_zero_ankle[model.limbs[limb].cup_link].rotation;
+    // R = Rx(r) Ry(p) Rz(y), so Rᵀ = Rz(−y) Ry(−p) Rx(−r), whose nalgebra Euler angles
+    // (roll, pitch, yaw of Rz Ry Rx) are (−r, −p, −y).
+    let (a, b, g) = (r0.inverse() * cup).inverse().euler_angles();
+    [-a, -b, -g]
 }
 
 /// Stance IK: the worm joint angles of `limb` that keep its held cup's ankle centre at

@@ -86,6 +86,10 @@ pub struct Command {
     pub cup_path: Option<Vec<Vector3<f64>>>,
     /// Wall time (s) of a planning phase finished this tick.
     pub plan_time: Option<f64>,
+    /// Method B: the objective configuration the first grade found this tick.
+    pub objective: Option<two_grade::Objective>,
+    /// Method B: the second grade's inputs, fired rules and outputs this tick.
+    pub compliance: Option<compliance::ComplianceTick>,
 }
 
 /// One generation of a GA search, as logged on `/planner`.
@@ -197,5 +201,8 @@ pub trait Planner {
     /// Called once per control tick.
     fn tick(&mut self, model: &RobotModel, obs: &Observation) -> Command;
 }
+pub mod compliance;
 pub mod ga;
 pub mod progressive_ga;
+pub mod spline;
+pub mod two_grade;

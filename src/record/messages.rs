@@ -106,3 +106,44 @@ impl VerdictMessage {
         }
     }
 }
+
+/// One tick of the second grade (Method B, virtual compliance) on `/compliance`.
+#[derive(Debug, Clone, Serialize, JsonSchema)]
+pub struct ComplianceMessage {
+    pub timestamp: Time,
+    /// Virtual bar torques T1 (shank), T2 (thigh), T3 (coxa), eq. 13 (1/mm)
+    pub torque: [f64; 3],
+    /// Resultant repulsive forces F1-F3, eq. 14 (1/mm²)
+    pub force: [f64; 3],
+    /// Rules with a non-zero firing strength
+    pub fired: Vec<FiredRule>,
+    /// Defuzzified outputs Δθ3..Δθ7 (deg per control tick, + = toward clearance)
+    pub dtheta: [f64; 5],
+    /// Applied to the moving limb's hip yaw, hip pitch, knee (rad)
+    pub dq: [f64; 3],
+}
+
+#[derive(Debug, Clone, Serialize, JsonSchema)]
+pub struct FiredRule {
+    pub rule: String,
+    pub strength: f64,
+}
+
+/// The objective configuration the first grade of Method B found, on `/plan/objective`.
+#[derive(Debug, Clone, Serialize, JsonSchema)]
+pub struct ObjectiveMessage {
+    pub timestamp: Time,
+    /// Body position (m) and orientation (x, y, z, w) in the world
+    pub base_position: [f64; 3],
+    pub base_orientation: [f64; 4],
+    /// Joint names and angles (rad), model order: the objective configuration
+    pub name: Vec<String>,
+    pub position: Vec<f64>,
+    /// eq. 12 terms: fitness, collision amount f2 (m), distance f3 (m), cup tilt (deg),
+    /// balance excess (N·m)
+    pub fitness: f64,
+    pub collision: f64,
+    pub distance: f64,
+    pub tilt_deg: f64,
+    pub balance: f64,
+}

@@ -36,6 +36,8 @@ pub mod topic {
     pub const PLAN: &str = "/plan";
     pub const CUP_PATH: &str = "/plan/cup_path";
     pub const PLANNER: &str = "/planner";
+    pub const COMPLIANCE: &str = "/compliance";
+    pub const OBJECTIVE: &str = "/plan/objective";
     pub const VERDICT: &str = "/verdict";
 }
 
@@ -50,6 +52,8 @@ struct Channels {
     plan: u16,
     cup_path: u16,
     planner: u16,
+    compliance: u16,
+    objective: u16,
     verdict: u16,
 }
 
@@ -170,6 +174,16 @@ impl Recorder {
                 topic::PLANNER,
                 "trilimb.PlannerProgress",
                 &schema_of::<crate::plan::GenerationStat>(),
+            )?,
+            compliance: channel(
+                topic::COMPLIANCE,
+                "trilimb.Compliance",
+                &schema_of::<ComplianceMessage>(),
+            )?,
+            objective: channel(
+                topic::OBJECTIVE,
+                "trilimb.Objective",
+                &schema_of::<ObjectiveMessage>(),
             )?,
             verdict: channel(
                 topic::VERDICT,
@@ -667,6 +681,51 @@ impl RunObserver for Recorder {
         }
         for g in &tick.command.progress {
             self.write(planner_ch, t, g);
+        }
+        let Some((comp_ch, obj_ch)) = self.channels().map(|c| (c.compliance, c.objective)) else {
+            return;
+        };
+        if let Some(c) = &tick.command.compliance {
+            let r = |x: f64| (x * 1e9).round() / 1e9;
+            self.write(
+                comp_ch,
+                t,
+                &ComplianceMessage {
+                    timestamp: ts,
+                    torque: c.torque.map(r),
+                    force: c.force.map(r),
+                    fired: c
+                        .fired
+                        .iter()
+                        .map(|(rule, strength)| FiredRule {
+                            rule: rule.clone(),
+                            strength: r(*strength),
+                        })
+                        .collect(),
+                    dtheta: c.dtheta.map(r),
+                    dq: c.dq.map(r),
+                },
+            );
+        }
+        if let Some(o) = &tick.command.objective {
+            let q = o.base.rotation.quaternion();
+            let v = o.base.translation.vector;
+            self.write(
+                obj_ch,
+                t,
+                &ObjectiveMessage {
+                    timestamp: ts,
+                    base_position: [v.x, v.y, v.z],
+                    base_orientation: [q.i, q.j, q.k, q.w],
+                    name: tick.model.joints.iter().map(|j| j.name.clone()).collect(),
+                    position: o.q.clone(),
+                    fitness: o.fitness,
+                    collision: o.collision,
+                    distance: o.distance,
+                    tilt_deg: o.tilt.to_degrees(),
+                    balance: o.balance,
+                },
+            );
         }
     }
 

@@ -172,6 +172,44 @@ pub struct TaskSpec {
     /// Variable-structure GA rules and weights (defaults in `plan::progressive_ga::VsParams`).
     #[serde(default)]
     pub vsga: Option<crate::plan::progressive_ga::VsParams>,
+    /// The climb of the two-grade planner (Method B): cups to put on steel surfaces.
+    #[serde(default)]
+    pub climb: Option<ClimbSpec>,
+    /// Two-grade parameters (defaults in `plan::two_grade::TwoGradeParams`).
+    #[serde(default)]
+    pub two_grade: Option<crate::plan::two_grade::TwoGradeParams>,
+    /// The second grade's fuzzy rule base.
+    #[serde(default)]
+    pub compliance: Option<ComplianceSpec>,
+}
+
+/// Moves of a climb, in order: each puts one cup on a point of a steel surface.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ClimbSpec {
+    #[serde(rename = "move")]
+    pub moves: Vec<MoveSpec>,
+}
+
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MoveSpec {
+    pub limb: String,
+    /// World point on the floor or the wall where the cup face goes (m).
+    pub target: [f64; 3],
+}
+
+/// Virtual compliance: the rule file (relative to the scenario) and whether it runs.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ComplianceSpec {
+    pub rules: String,
+    #[serde(default = "default_true")]
+    pub enabled: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 /// Put `limb`'s cup face on `target` (world, m) within `tolerance` (m).
@@ -252,6 +290,10 @@ pub struct ObstacleSpec {
     pub length: Option<f64>,
     /// s
     pub spawn: f64,
+    /// s: the run's seed delays the spawn by a uniform draw from [0, spawn_jitter) (and the
+    /// despawn and path with it), so a seed set varies when the obstacle appears.
+    #[serde(default)]
+    pub spawn_jitter: f64,
     /// s
     #[serde(default)]
     pub despawn: Option<f64>,
@@ -309,6 +351,24 @@ pub struct Criteria {
     pub no_joint_limit: Option<bool>,
     /// The robot never touches an obstacle.
     pub no_collision: Option<bool>,
+    /// m: the robot keeps at least this clearance from every obstacle all run.
+    pub min_clearance: Option<f64>,
+    /// m: every link but the cups keeps at least this from the floor and the wall all run
+    /// (0: no link other than a cup touches a surface).
+    pub surface_clearance: Option<f64>,
+    /// At the end, these cups hold on the named surface within `tolerance` of `target`.
+    pub cup_on: Option<Vec<CupOn>>,
+}
+
+/// Where a cup must end up: attached to `surface` (`floor` or `wall`), its face within
+/// `tolerance` (m) of `target` (world, m).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CupOn {
+    pub limb: String,
+    pub surface: String,
+    pub target: [f64; 3],
+    pub tolerance: f64,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -334,6 +394,9 @@ impl Criteria {
             self.cup_reaches.is_some(),
             self.no_joint_limit.is_some(),
             self.no_collision.is_some(),
+            self.min_clearance.is_some(),
+            self.surface_clearance.is_some(),
+            self.cup_on.is_some(),
         ]
         .iter()
         .filter(|b| **b)
@@ -359,9 +422,33 @@ pub struct Scenario {
     pub task: TaskSpec,
     pub obstacles: Vec<ObstacleSpec>,
     pub criteria: Criteria,
+    /// The fuzzy rule base of `[task.compliance]`, read by [`Scenario::load`].
+    pub compliance_rules: Option<crate::plan::compliance::RuleBase>,
 }
 
 impl Scenario {
+    /// The scenario as run with `seed`: every obstacle's `spawn_jitter` drawn (a ChaCha8
+    /// stream of the seed, one draw per obstacle in file order), so a scenario and a seed
+    /// always give the same schedule.
+    pub fn for_seed(&self, seed: u64) -> Scenario {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x6f62_7374_6163_6c65);
+        let mut sc = self.clone();
+        for o in sc.obstacles.iter_mut() {
+            let d = if o.spawn_jitter > 0.0 {
+                rng.random_range(0.0..o.spawn_jitter)
+            } else {
+                0.0
+            };
+            o.spawn += d;
+            if let Some(t) = o.despawn.as_mut() {
+                *t += d;
+            }
+            o.spawn_jitter = 0.0;
+        }
+        sc
+    }
+
     pub fn load(path: &Path) -> Result<Scenario> {
         let text = read_text(path, MAX_SCENARIO_BYTES)?;
         let sc = Scenario::parse(path, text)?;
@@ -374,6 +461,21 @@ impl Scenario {
                 "robot.model",
                 format!("model file {} does not exist", sc.model_path.display()),
             ));
+        }
+        let mut sc = sc;
+        if let Some(c) = &sc.task.compliance {
+            let rules = path.parent().unwrap_or(Path::new(".")).join(&c.rules);
+            if !rules.is_file() {
+                let v = Validator {
+                    path,
+                    text: &sc.text,
+                };
+                return Err(v.bad(
+                    "task.compliance.rules",
+                    format!("rule file {} does not exist", rules.display()),
+                ));
+            }
+            sc.compliance_rules = Some(crate::plan::compliance::RuleBase::load(&rules)?);
         }
         Ok(sc)
     }
@@ -398,6 +500,7 @@ impl Scenario {
             task: f.task,
             obstacles: f.obstacle,
             criteria: f.criteria.unwrap_or_default(),
+            compliance_rules: None,
             text,
         })
     }
@@ -582,10 +685,93 @@ impl Validator<'_> {
                     }
                 }
             }
+            "two_grade" => {
+                let c = f.task.climb.as_ref().ok_or_else(|| {
+                    self.bad("task.climb", "the two-grade planner needs a climb task")
+                })?;
+                if c.moves.is_empty() {
+                    return Err(self.bad("task.climb.move", "has no move"));
+                }
+                for (i, m) in c.moves.iter().enumerate() {
+                    self.limb(&format!("task.climb.move[{i}].limb"), &m.limb)?;
+                    for (k, v) in m.target.iter().enumerate() {
+                        self.finite(&format!("task.climb.move[{i}].target[{k}]"), *v)?;
+                    }
+                }
+                if let Some(g) = &f.task.two_grade {
+                    for (k, v) in [
+                        ("population", g.population),
+                        ("generations", g.generations),
+                        ("inner_generations", g.inner_generations),
+                        ("new_popu", g.new_popu),
+                    ] {
+                        if v == 0 {
+                            return Err(
+                                self.bad(&format!("task.two_grade.{k}"), "must be at least 1")
+                            );
+                        }
+                    }
+                    for (k, v) in [("pc", g.pc), ("pm", g.pm)] {
+                        self.finite(&format!("task.two_grade.{k}"), v)?;
+                        if !(0.0..=1.0).contains(&v) {
+                            return Err(self.bad(
+                                &format!("task.two_grade.{k}"),
+                                format!("a probability must be in [0, 1], got {v}"),
+                            ));
+                        }
+                    }
+                    for (k, v) in [
+                        ("exec_speed", g.exec_speed),
+                        ("body_speed", g.body_speed),
+                        ("check_dt", g.check_dt),
+                        ("precision", g.precision),
+                        ("peel_budget", g.peel_budget),
+                        ("gravity", g.gravity),
+                        ("attach_timeout", g.attach_timeout),
+                        ("compliance_timeout", g.compliance_timeout),
+                    ] {
+                        self.positive(&format!("task.two_grade.{k}"), v)?;
+                    }
+                    for (k, v) in [
+                        ("mutation_sigma", g.mutation_sigma),
+                        ("c_max", g.c_max),
+                        ("w_valid", g.w_valid),
+                        ("w_collision", g.w_collision),
+                        ("w_distance", g.w_distance),
+                        ("w_balance", g.w_balance),
+                        ("w_tilt", g.w_tilt),
+                        ("body_range", g.body_range),
+                        ("body_z_range", g.body_z_range),
+                        ("body_angle_deg", g.body_angle_deg),
+                        ("ankle_max_deg", g.ankle_max_deg),
+                        ("clearance", g.clearance),
+                        ("lift", g.lift),
+                        ("approach", g.approach),
+                        ("standoff", g.standoff),
+                        ("settle", g.settle),
+                        ("threat_clearance", g.threat_clearance),
+                        ("stop_clearance", g.stop_clearance),
+                        ("resume_clearance", g.resume_clearance),
+                        ("resume_path_clearance", g.resume_path_clearance),
+                        ("precision_tilt_deg", g.precision_tilt_deg),
+                        ("max_tilt_deg", g.max_tilt_deg),
+                    ] {
+                        self.non_negative(&format!("task.two_grade.{k}"), v)?;
+                    }
+                }
+                if f.task.compliance.is_none() {
+                    return Err(self.bad(
+                        "task.compliance",
+                        "the two-grade planner needs [task.compliance] rules = \"<file>\"",
+                    ));
+                }
+            }
             other => {
                 return Err(self.bad(
                     "task.planner",
-                    format!("unknown planner '{other}' (available: script, progressive_ga, vsga)"),
+                    format!(
+                    "unknown planner '{other}' (available: script, progressive_ga, vsga, two_grade)"
+                ),
                 ));
             }
         }
@@ -649,6 +835,7 @@ impl Validator<'_> {
                 ));
             }
             self.non_negative(&format!("{k}.spawn"), o.spawn)?;
+            self.non_negative(&format!("{k}.spawn_jitter"), o.spawn_jitter)?;
             if o.spawn < last_spawn {
                 return Err(self.bad(&format!("{k}.spawn"), format!("{} s is earlier than the obstacle before it ({last_spawn} s): the schedule must be in time order", o.spawn)));
             }
@@ -749,6 +936,27 @@ impl Validator<'_> {
                 self.positive(&format!("criteria.cup_at[{i}].tolerance"), a.tolerance)?;
                 for (j, v) in a.offset.iter().enumerate() {
                     self.finite(&format!("criteria.cup_at[{i}].offset[{j}]"), *v)?;
+                }
+            }
+        }
+        if let Some(v) = c.min_clearance {
+            self.non_negative("criteria.min_clearance", v)?;
+        }
+        if let Some(v) = c.surface_clearance {
+            self.non_negative("criteria.surface_clearance", v)?;
+        }
+        if let Some(l) = &c.cup_on {
+            for (i, a) in l.iter().enumerate() {
+                self.limb(&format!("criteria.cup_on[{i}].limb"), &a.limb)?;
+                self.positive(&format!("criteria.cup_on[{i}].tolerance"), a.tolerance)?;
+                for (j, v) in a.target.iter().enumerate() {
+                    self.finite(&format!("criteria.cup_on[{i}].target[{j}]"), *v)?;
+                }
+                if a.surface != "floor" && a.surface != "wall" {
+                    return Err(self.bad(
+                        &format!("criteria.cup_on[{i}].surface"),
+                        format!("'{}' is not floor or wall", a.surface),
+                    ));
                 }
             }
         }
