@@ -327,6 +327,24 @@ fn climb_wall_puts_cup_a_on_the_wall_for_every_seed_of_the_set() {
 }
 
 #[test]
+fn climb_wall_sudden_obstacle_passes_in_three_phases_for_every_seed_of_the_set() {
+    let (m, sc) = load("climb_wall_sudden_obstacle");
+    let rs = run_seeds(&m, &sc, &SEEDS);
+    assert!(failures(&rs).is_empty(), "{:?}", failures(&rs));
+    for r in &rs {
+        let p = phases(r);
+        let i1 = p.iter().position(|l| l.contains("phase 1 (first grade)"));
+        let i2 = p.iter().position(|l| l.contains("phase 2 (second grade)"));
+        let i3 = p.iter().position(|l| l.contains("phase 3 (first grade)"));
+        assert!(
+            matches!((i1, i2, i3), (Some(a), Some(b), Some(c)) if a < b && b < c),
+            "seed {}: {p:?}",
+            r.seed
+        );
+    }
+}
+
+#[test]
 fn without_compliance_the_sudden_obstacle_run_fails_on_clearance() {
     let (m, mut sc) = load("climb_wall_sudden_obstacle");
     sc.task.compliance.as_mut().unwrap().enabled = false;

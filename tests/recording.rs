@@ -384,3 +384,41 @@ fn a_ga_run_records_its_generations_and_planned_cup_paths() {
         .all(|g| g["best"].as_f64().unwrap() >= g["mean"].as_f64().unwrap()));
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn a_two_grade_run_records_fitness_objective_compliance_and_its_three_phases() {
+    let d = tmp("two_grade");
+    let out = d.join("climb.mcap");
+    let (code, stdout) = run(&root().join("worlds/climb_wall_sudden_obstacle.toml"), &out);
+    assert_eq!(code, 0, "{stdout}");
+    let (msgs, schemas) = read(&out);
+    validate_all(&msgs, &schemas);
+    let json = |topic: &str| -> Vec<serde_json::Value> {
+        msgs.iter()
+            .filter(|m| m.topic == topic)
+            .map(|m| serde_json::from_slice(&m.data).unwrap())
+            .collect()
+    };
+    // The first grade's fitness per generation (Fig. 9): at least the paper's 100.
+    let gens = json("/planner");
+    assert!(gens.len() >= 100, "{} generations", gens.len());
+    assert_eq!(json("/plan/objective").len(), 1);
+    // The second grade logged its inputs, rules and outputs while it was on.
+    let comp = json("/compliance");
+    assert!(comp.len() > 50, "{} compliance ticks", comp.len());
+    assert!(comp.iter().any(|c| c["torque"][1].as_f64().unwrap() > 0.0));
+    assert!(comp.iter().any(|c| !c["fired"].as_array().unwrap().is_empty()));
+    // The three phases, in order, as events.
+    let events: Vec<String> = json("/events")
+        .iter()
+        .map(|e| e["message"].as_str().unwrap_or("").to_string())
+        .collect();
+    let at = |needle: &str| events.iter().position(|e| e.contains(needle));
+    let (p1, p2, p3) = (
+        at("phase 1 (first grade)").expect("phase 1 logged"),
+        at("phase 2 (second grade)").expect("phase 2 logged"),
+        at("phase 3 (first grade)").expect("phase 3 logged"),
+    );
+    assert!(p1 < p2 && p2 < p3, "{events:?}");
+    let _ = std::fs::remove_dir_all(&d);
+}

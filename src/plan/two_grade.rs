@@ -112,6 +112,11 @@ pub struct TwoGradeParams {
     pub body_speed: f64,
     /// s: the spline is checked at this interval.
     pub check_dt: f64,
+    /// s after arming before the cup creeps toward the surface at `creep_speed` (m/s), at
+    /// most `max_press` (m) past the plane, until the vacuum catches it.
+    pub creep_after: f64,
+    pub creep_speed: f64,
+    pub max_press: f64,
     /// s a cup may take to grip once armed; s the robot holds after a grip.
     pub attach_timeout: f64,
     pub settle: f64,
@@ -162,11 +167,14 @@ impl Default for TwoGradeParams {
             gravity: 9.81,
             lift: 0.03,
             approach: 0.03,
-            standoff: 0.0005,
+            standoff: 0.002,
             exec_speed: 0.15,
             body_speed: 0.015,
             check_dt: 0.05,
-            attach_timeout: 2.0,
+            creep_after: 0.4,
+            creep_speed: 0.002,
+            max_press: 0.001,
+            attach_timeout: 3.0,
             settle: 0.5,
             compliance: true,
             threat_clearance: 0.03,
@@ -174,7 +182,7 @@ impl Default for TwoGradeParams {
             resume_clearance: 0.025,
             compliance_timeout: 20.0,
             resume_knots: 6,
-            resume_path_clearance: 0.008,
+            resume_path_clearance: 0.005,
         }
     }
 }
@@ -316,6 +324,54 @@ pub fn two_cup_peel(
     let com = kin::center_of_mass(model, poses);
     let weight = -up * model.total_mass() * gravity;
     ((com - p1).cross(&weight)).dot(&line).abs() / 2.0
+}
+
+impl<'a> MoveProblem<'a> {
+    /// The first move of a climb from a standing pose with every cup holding where it
+    /// stands (`base`, `q`: the body pose and joints; the target's surface normal given).
+    #[allow(clippy::too_many_arguments)]
+    pub fn standing(
+        model: &'a RobotModel,
+        checker: &'a Checker<'a>,
+        env: &'a Environment,
+        base: Isometry3<f64>,
+        q: Vec<f64>,
+        limb: usize,
+        target: Vector3<f64>,
+        normal: Vector3<f64>,
+    ) -> MoveProblem<'a> {
+        let up = Vector3::z();
+        let poses = kin::forward(model, &base, &q);
+        let cup = |l: usize| {
+            let face = kin::cup_face(model, &poses, model.limbs[l].cup_link).0;
+            StanceCup {
+                limb: l,
+                ankle: kin::ankle_over_face(model, &face, &up),
+                face,
+                normal: up,
+                rotation: poses[model.limbs[l].cup_link].rotation,
+            }
+        };
+        let mover = cup(limb);
+        MoveProblem {
+            model,
+            checker,
+            env,
+            base,
+            stance: (0..model.limbs.len())
+                .filter(|&l| l != limb)
+                .map(cup)
+                .collect(),
+            q,
+            limb,
+            target,
+            normal,
+            start_ankle: mover.ankle,
+            start_normal: up,
+            start_rotation: mover.rotation,
+            up,
+        }
+    }
 }
 
 impl MoveProblem<'_> {
@@ -691,6 +747,9 @@ pub struct MovePlan {
     pub approach_knot: usize,
     /// Cup face along the spline (world), for the log.
     pub cup_path: Vec<Vector3<f64>>,
+    /// The ankle centre with the cup flush on the target, and the surface normal.
+    pub wall_ankle: Vector3<f64>,
+    pub normal: Vector3<f64>,
 }
 
 impl MoveProblem<'_> {
@@ -822,6 +881,8 @@ impl MoveProblem<'_> {
             spline,
             approach_knot,
             cup_path,
+            wall_ankle: kin::ankle_over_face(self.model, &self.target, &self.normal),
+            normal: self.normal,
         })
     }
 }
@@ -1353,6 +1414,24 @@ impl TwoGrade {
                             format!("attach cup {} (vacuum on)", model.limbs[l].name),
                         );
                         self.stage = Stage::Attach { start, armed: true };
+                    }
+                    // Not caught yet: creep the cup toward the surface along its normal.
+                    let waited = obs.time - start - p.creep_after;
+                    if waited > 0.0 && !obs.cups[l].holding() {
+                        if let Some(plan) = &self.plan {
+                            let off = (p.standoff - p.creep_speed * waited).max(-p.max_press);
+                            let pt = plan.wall_ankle + plan.normal * off;
+                            let local = planned_base
+                                .inverse_transform_point(&Point3::from(pt))
+                                .coords;
+                            let w = model.limbs[l].worm;
+                            let r = [self.targets[w[0]], self.targets[w[1]], self.targets[w[2]]];
+                            if let Ok(sol) = kin::leg_ik(model, l, &local, &r) {
+                                for (&j, v) in w.iter().zip(sol) {
+                                    self.targets[j] = v;
+                                }
+                            }
+                        }
                     }
                     if obs.cups[l].holding() {
                         self.stage = Stage::Settle { start: obs.time };

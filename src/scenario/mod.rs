@@ -475,7 +475,18 @@ impl Scenario {
                     format!("rule file {} does not exist", rules.display()),
                 ));
             }
-            sc.compliance_rules = Some(crate::plan::compliance::RuleBase::load(&rules)?);
+            let rb = crate::plan::compliance::RuleBase::load(&rules).map_err(|e| {
+                let v = Validator {
+                    path,
+                    text: &sc.text,
+                };
+                let inner = match e {
+                    crate::error::Error::BadInput(b) => b.to_string(),
+                    other => other.to_string(),
+                };
+                v.bad("task.compliance.rules", inner)
+            })?;
+            sc.compliance_rules = Some(rb);
         }
         Ok(sc)
     }
@@ -748,6 +759,9 @@ impl Validator<'_> {
                         ("lift", g.lift),
                         ("approach", g.approach),
                         ("standoff", g.standoff),
+                        ("creep_after", g.creep_after),
+                        ("creep_speed", g.creep_speed),
+                        ("max_press", g.max_press),
                         ("settle", g.settle),
                         ("threat_clearance", g.threat_clearance),
                         ("stop_clearance", g.stop_clearance),
