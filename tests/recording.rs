@@ -407,7 +407,9 @@ fn a_two_grade_run_records_fitness_objective_compliance_and_its_three_phases() {
     let comp = json("/compliance");
     assert!(comp.len() > 50, "{} compliance ticks", comp.len());
     assert!(comp.iter().any(|c| c["torque"][1].as_f64().unwrap() > 0.0));
-    assert!(comp.iter().any(|c| !c["fired"].as_array().unwrap().is_empty()));
+    assert!(comp
+        .iter()
+        .any(|c| !c["fired"].as_array().unwrap().is_empty()));
     // The three phases, in order, as events.
     let events: Vec<String> = json("/events")
         .iter()
