@@ -374,3 +374,64 @@ pub fn compare(path: &Path, planners: &str, seeds: &str, json: bool) -> u8 {
     }
     0
 }
+
+/// Options of `trilimb suite`.
+pub struct SuiteArgs {
+    pub dir: PathBuf,
+    pub json: bool,
+    pub junit: Option<PathBuf>,
+    pub threads: usize,
+    pub record: bool,
+    pub max_wall: f64,
+    pub command_line: String,
+}
+
+/// `trilimb suite [DIR]`: 0 when every scenario passes, 2 when a file is bad input (or the
+/// folder cannot be read), else 1.
+pub fn suite(args: &SuiteArgs) -> u8 {
+    let files = match crate::suite::discover(&args.dir) {
+        Ok(f) if !f.is_empty() => f,
+        Ok(_) => {
+            eprintln!("error: {}: no scenario files (*.toml)", args.dir.display());
+            return EXIT_BAD_INPUT;
+        }
+        Err(e) => {
+            eprintln!("error: {}: cannot read the folder: {e}", args.dir.display());
+            return EXIT_BAD_INPUT;
+        }
+    };
+    let opts = crate::suite::SuiteOptions {
+        record: args.record,
+        threads: args.threads,
+        stop: stop_flag(),
+        max_wall: args.max_wall,
+        progress: !args.json,
+        command_line: args.command_line.clone(),
+    };
+    let cases = crate::suite::run_suite(&files, &opts);
+    if let Some(path) = &args.junit {
+        let name = format!("trilimb suite {}", args.dir.display());
+        if let Err(e) = std::fs::write(path, crate::suite::junit(&name, &cases)) {
+            eprintln!(
+                "error: {}: cannot write the JUnit report: {e}",
+                path.display()
+            );
+            return 1;
+        }
+    }
+    if args.json {
+        for c in &cases {
+            println!("{}", serde_json::to_string(c).unwrap_or_default());
+        }
+    } else {
+        print!("{}", crate::suite::table(&cases));
+    }
+    if opts.stop.load(Ordering::SeqCst) {
+        let done = cases.iter().filter(|c| c.status != "not_run").count();
+        eprintln!(
+            "interrupted: {done} of {} scenarios ran (their logs are finished)",
+            cases.len()
+        );
+    }
+    crate::suite::exit_code(&cases)
+}

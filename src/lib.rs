@@ -15,4 +15,5 @@ pub mod record;
 pub mod runner;
 pub mod scenario;
 pub mod sim;
+pub mod suite;
 pub mod verdict;

@@ -59,6 +59,28 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// Run every scenario of a folder in parallel: a table (or --json lines) and a JUnit
+    /// report; exit 0 only if every scenario passes, 2 if one is bad input.
+    Suite {
+        /// Folder of scenario files.
+        #[arg(default_value = "worlds")]
+        dir: PathBuf,
+        /// One JSON line per scenario instead of the table.
+        #[arg(long)]
+        json: bool,
+        /// Also write a JUnit XML report here.
+        #[arg(long)]
+        junit: Option<PathBuf>,
+        /// Worker threads (default: one per core).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Do not record.
+        #[arg(long)]
+        no_record: bool,
+        /// Wall-clock limit per scenario (s).
+        #[arg(long, default_value_t = 600.0)]
+        max_wall: f64,
+    },
     /// Summarise a recorded MCAP log.
     Inspect {
         log: PathBuf,
@@ -92,6 +114,22 @@ fn main() -> ExitCode {
             record: !no_record,
             command_line: std::env::args().collect::<Vec<_>>().join(" "),
             max_wall,
+        }),
+        Cmd::Suite {
+            dir,
+            json,
+            junit,
+            threads,
+            no_record,
+            max_wall,
+        } => trilimb::cli::suite(&trilimb::cli::SuiteArgs {
+            dir,
+            json,
+            junit,
+            threads,
+            record: !no_record,
+            max_wall,
+            command_line: std::env::args().collect::<Vec<_>>().join(" "),
         }),
         Cmd::Inspect { log, json } => trilimb::cli::inspect(&log, json),
         Cmd::Model { model, fk } => trilimb::cli::model(&model, fk.as_deref()),

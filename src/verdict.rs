@@ -15,6 +15,17 @@ pub enum Status {
 }
 
 impl Status {
+    /// The status as a machine-readable word.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Status::Pass => "pass",
+            Status::Fail => "fail",
+            Status::PhysicsDiverged => "physics_diverged",
+            Status::Interrupted => "interrupted",
+            Status::Timeout => "timeout",
+        }
+    }
+
     pub fn label(&self) -> &'static str {
         match self {
             Status::Pass => "PASS",

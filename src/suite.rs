@@ -1,0 +1,323 @@
+//! `trilimb suite`: every scenario of a folder run in parallel (rayon), each judged and
+//! recorded like `trilimb run`, reported as a table, as JSON and as a JUnit XML report so
+//! that a CI system shows each scenario as a test case.
+
+use crate::cli::default_log_path;
+use crate::model::RobotModel;
+use crate::record::Recorder;
+use crate::runner::{run_observed, NoObserver, RunObserver, RunOptions};
+use crate::scenario::Scenario;
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// How a suite runs.
+#[derive(Debug, Clone)]
+pub struct SuiteOptions {
+    /// Record each run to `logs/<scenario>-s<seed>.mcap`.
+    pub record: bool,
+    /// Worker threads (0: one per core).
+    pub threads: usize,
+    /// Raised by SIGINT/SIGTERM: running scenarios end `interrupted`, the rest do not start.
+    pub stop: Arc<AtomicBool>,
+    /// s of wall time per scenario.
+    pub max_wall: f64,
+    /// Show a progress bar on stderr (only drawn on a terminal).
+    pub progress: bool,
+    pub command_line: String,
+}
+
+/// One scenario's outcome.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SuiteCase {
+    pub file: PathBuf,
+    pub scenario: String,
+    pub planner: String,
+    pub seed: u64,
+    /// pass, fail, physics_diverged, interrupted, timeout, bad_input, not_run
+    pub status: String,
+    pub passed: bool,
+    /// "criterion: measured (expected ...)" of each failed criterion.
+    pub failed: Vec<String>,
+    /// The bad-input or I/O error, if the scenario could not run.
+    pub error: Option<String>,
+    /// s
+    pub sim_time: f64,
+    pub wall_time: f64,
+    pub log: Option<PathBuf>,
+}
+
+/// The scenario files of `dir` (`*.toml`), sorted by name.
+pub fn discover(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml") && p.is_file())
+        .collect();
+    v.sort();
+    Ok(v)
+}
+
+fn case_of_error(file: &Path, status: &str, e: String) -> SuiteCase {
+    SuiteCase {
+        file: file.to_path_buf(),
+        scenario: file
+            .file_stem()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default(),
+        planner: String::new(),
+        seed: 0,
+        status: status.into(),
+        passed: false,
+        failed: Vec::new(),
+        error: Some(e),
+        sim_time: 0.0,
+        wall_time: 0.0,
+        log: None,
+    }
+}
+
+/// Runs one scenario file as the suite does.
+pub fn run_case(file: &Path, opts: &SuiteOptions) -> SuiteCase {
+    if opts.stop.load(Ordering::SeqCst) {
+        return case_of_error(file, "not_run", "interrupted before it started".into());
+    }
+    let loaded =
+        Scenario::load(file).and_then(|sc| RobotModel::load(&sc.model_path).map(|m| (sc, m)));
+    let (sc, model) = match loaded {
+        Ok(x) => x,
+        Err(e) => {
+            let status = if e.is_bad_input() {
+                "bad_input"
+            } else {
+                "error"
+            };
+            return case_of_error(file, status, e.to_string());
+        }
+    };
+    let mut recorder = None;
+    if opts.record {
+        match Recorder::create(
+            &default_log_path(&sc.name, sc.seed),
+            opts.command_line.clone(),
+        ) {
+            Ok(r) => recorder = Some(r),
+            Err(e) => return case_of_error(file, "error", e.to_string()),
+        }
+    }
+    let run_opts = RunOptions {
+        seed: None,
+        progress: false,
+        stop: Some(opts.stop.clone()),
+        max_wall: Some(opts.max_wall),
+    };
+    let observer: &mut dyn RunObserver = match recorder.as_mut() {
+        Some(r) => r,
+        None => &mut NoObserver,
+    };
+    let r = run_observed(&model, &sc, &run_opts, observer);
+    let mut log = None;
+    let mut error = None;
+    if let Some(mut rec) = recorder {
+        match rec.close() {
+            Ok(()) => log = Some(rec.path().to_path_buf()),
+            Err(e) => error = Some(e.to_string()),
+        }
+    }
+    SuiteCase {
+        file: file.to_path_buf(),
+        scenario: sc.name.clone(),
+        planner: sc.task.planner.clone(),
+        seed: r.seed,
+        status: r.verdict.status.name().to_string(),
+        passed: r.verdict.passed() && error.is_none(),
+        failed: r
+            .verdict
+            .criteria
+            .iter()
+            .filter(|c| !c.passed)
+            .map(|c| format!("{}: {} (expected {})", c.name, c.measured, c.expected))
+            .chain(
+                r.verdict
+                    .reason
+                    .iter()
+                    .filter(|_| !r.verdict.passed())
+                    .cloned(),
+            )
+            .collect(),
+        error,
+        sim_time: r.metrics.sim_time,
+        wall_time: r.wall_time,
+        log,
+    }
+}
+
+/// Runs every file on a pool of `opts.threads` workers; the cases come back in file order.
+pub fn run_suite(files: &[PathBuf], opts: &SuiteOptions) -> Vec<SuiteCase> {
+    let bar = indicatif::ProgressBar::new(files.len() as u64);
+    if opts.progress && std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} scenarios, {elapsed} {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+    } else {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let work = || -> Vec<SuiteCase> {
+        files
+            .par_iter()
+            .map(|f| {
+                let c = run_case(f, opts);
+                bar.inc(1);
+                bar.set_message(format!("{} {}", c.scenario, c.status));
+                c
+            })
+            .collect()
+    };
+    let cases = match rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads)
+        .build()
+    {
+        Ok(pool) => pool.install(work),
+        Err(_) => work(),
+    };
+    bar.finish_and_clear();
+    cases
+}
+
+/// The exit code of a suite: 0 every scenario passed, 2 some file is bad input, else 1.
+pub fn exit_code(cases: &[SuiteCase]) -> u8 {
+    if cases.iter().any(|c| c.status == "bad_input") {
+        2
+    } else if !cases.is_empty() && cases.iter().all(|c| c.passed) {
+        0
+    } else {
+        1
+    }
+}
+
+/// The human-readable table.
+pub fn table(cases: &[SuiteCase]) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "| scenario | planner | verdict | sim time | wall time | failed criteria | log |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    for c in cases {
+        let failed = if let Some(e) = &c.error {
+            e.clone()
+        } else if c.failed.is_empty() {
+            "-".into()
+        } else {
+            c.failed.join("; ")
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.1} s | {:.2} s | {} | {} |",
+            c.scenario,
+            if c.planner.is_empty() {
+                "-"
+            } else {
+                &c.planner
+            },
+            c.status.to_uppercase(),
+            c.sim_time,
+            c.wall_time,
+            failed.replace('|', "/"),
+            c.log
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_else(|| "-".into())
+        );
+    }
+    let passed = cases.iter().filter(|c| c.passed).count();
+    let _ = writeln!(s, "{passed} of {} scenarios passed", cases.len());
+    s
+}
+
+fn xml_escape(s: &str) -> String {
+    let mut o = String::with_capacity(s.len());
+    for ch in s.chars() {
+        match ch {
+            '&' => o.push_str("&amp;"),
+            '<' => o.push_str("&lt;"),
+            '>' => o.push_str("&gt;"),
+            '"' => o.push_str("&quot;"),
+            '\'' => o.push_str("&apos;"),
+            c if (c as u32) < 0x20 && c != '\n' && c != '\t' => o.push(' '),
+            c => o.push(c),
+        }
+    }
+    o
+}
+
+/// A JUnit XML report: one `testcase` per scenario (classname `trilimb.<planner>`), a
+/// `failure` for a scenario that ran and failed, an `error` for one that could not run.
+pub fn junit(suite_name: &str, cases: &[SuiteCase]) -> String {
+    let failures = cases
+        .iter()
+        .filter(|c| !c.passed && c.error.is_none())
+        .count();
+    let errors = cases.iter().filter(|c| c.error.is_some()).count();
+    let time: f64 = cases.iter().map(|c| c.wall_time).sum();
+    let mut s = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+    s += &format!(
+        "<testsuites name=\"trilimb\" tests=\"{}\" failures=\"{failures}\" errors=\"{errors}\" time=\"{time:.3}\">\n",
+        cases.len()
+    );
+    s += &format!(
+        "  <testsuite name=\"{}\" tests=\"{}\" failures=\"{failures}\" errors=\"{errors}\" time=\"{time:.3}\">\n",
+        xml_escape(suite_name),
+        cases.len()
+    );
+    for c in cases {
+        let class = if c.planner.is_empty() {
+            "trilimb".to_string()
+        } else {
+            format!("trilimb.{}", c.planner)
+        };
+        s += &format!(
+            "    <testcase classname=\"{}\" name=\"{}\" time=\"{:.3}\">\n",
+            xml_escape(&class),
+            xml_escape(&c.scenario),
+            c.wall_time
+        );
+        if let Some(e) = &c.error {
+            s += &format!(
+                "      <error message=\"{}\" type=\"{}\"/>\n",
+                xml_escape(e),
+                xml_escape(&c.status)
+            );
+        } else if !c.passed {
+            let first = c
+                .failed
+                .first()
+                .cloned()
+                .unwrap_or_else(|| c.status.clone());
+            s += &format!(
+                "      <failure message=\"{}\" type=\"{}\">{}</failure>\n",
+                xml_escape(&first),
+                xml_escape(&c.status),
+                xml_escape(&c.failed.join("\n"))
+            );
+        }
+        s += &format!(
+            "      <system-out>seed {}; simulated {:.3} s; log {}</system-out>\n",
+            c.seed,
+            c.sim_time,
+            xml_escape(
+                &c.log
+                    .as_ref()
+                    .map(|p| p.display().to_string())
+                    .unwrap_or_else(|| "-".into())
+            )
+        );
+        s += "    </testcase>\n";
+    }
+    s += "  </testsuite>\n</testsuites>\n";
+    s
+}
