@@ -435,3 +435,122 @@ pub fn suite(args: &SuiteArgs) -> u8 {
     }
     crate::suite::exit_code(&cases)
 }
+
+/// Options of `trilimb sweep`.
+pub struct SweepArgs {
+    pub scenario: PathBuf,
+    pub runs: u64,
+    pub seed: u64,
+    pub planner: Option<String>,
+    pub shard: Option<String>,
+    pub threads: usize,
+    pub json: bool,
+    pub record: String,
+    pub max_wall: f64,
+    pub command_line: String,
+}
+
+/// `trilimb sweep`: 0 when it ran (whatever the success rate), 2 on bad input.
+pub fn sweep(args: &SweepArgs) -> u8 {
+    let loaded = Scenario::load(&args.scenario)
+        .and_then(|sc| RobotModel::load(&sc.model_path).map(|m| (sc, m)));
+    let (mut sc, model) = match loaded {
+        Ok(x) => x,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return if e.is_bad_input() { EXIT_BAD_INPUT } else { 1 };
+        }
+    };
+    if let Some(p) = &args.planner {
+        let ok = match p.as_str() {
+            "progressive_ga" | "vsga" => sc.task.reach.is_some(),
+            "two_grade" => sc.task.climb.is_some(),
+            "script" => !sc.task.step.is_empty(),
+            _ => false,
+        };
+        if !ok {
+            eprintln!(
+                "error: --planner {p}: not a planner for the task of {} (script needs [[task.step]], progressive_ga/vsga [task.reach], two_grade [task.climb])",
+                args.scenario.display()
+            );
+            return EXIT_BAD_INPUT;
+        }
+        sc.task.planner = p.clone();
+    }
+    let shard = match &args.shard {
+        Some(s) => match crate::sweep::parse_shard(s) {
+            Ok(x) => Some(x),
+            Err(e) => {
+                eprintln!("error: {e}");
+                return EXIT_BAD_INPUT;
+            }
+        },
+        None => match crate::sweep::shard_from_env(|k| std::env::var(k).ok()) {
+            Ok(x) => x,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return EXIT_BAD_INPUT;
+            }
+        },
+    };
+    let record = match args.record.as_str() {
+        "all" => crate::sweep::RecordMode::All,
+        "failing" => crate::sweep::RecordMode::Failing,
+        "none" => crate::sweep::RecordMode::None,
+        other => {
+            eprintln!("error: --record {other}: expected all, failing or none");
+            return EXIT_BAD_INPUT;
+        }
+    };
+    let opts = crate::sweep::SweepOptions {
+        runs: args.runs,
+        base_seed: args.seed,
+        shard,
+        threads: args.threads,
+        record,
+        stop: stop_flag(),
+        max_wall: args.max_wall,
+        progress: true,
+        command_line: args.command_line.clone(),
+    };
+    let lines = crate::sweep::run_sweep(&model, &sc, &opts);
+    if args.json {
+        for l in &lines {
+            println!("{}", serde_json::to_string(l).unwrap_or_default());
+        }
+        eprint!("{}", crate::sweep::report(&lines));
+    } else {
+        print!("{}", crate::sweep::report(&lines));
+    }
+    if opts.stop.load(Ordering::SeqCst) {
+        eprintln!(
+            "interrupted: {} of {} runs completed",
+            lines.len(),
+            crate::sweep::seeds(args.seed, args.runs, shard).len()
+        );
+        return 1;
+    }
+    0
+}
+
+/// `trilimb merge RESULTS...`: the report of shard outputs together (with --json the run
+/// lines in seed order); 2 when a file is unreadable or not sweep output.
+pub fn merge(files: &[PathBuf], json: bool) -> u8 {
+    match crate::sweep::merge(files) {
+        Ok(lines) => {
+            if json {
+                for l in &lines {
+                    println!("{}", serde_json::to_string(l).unwrap_or_default());
+                }
+                eprint!("{}", crate::sweep::report(&lines));
+            } else {
+                print!("{}", crate::sweep::report(&lines));
+            }
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            EXIT_BAD_INPUT
+        }
+    }
+}

@@ -16,4 +16,5 @@ pub mod runner;
 pub mod scenario;
 pub mod sim;
 pub mod suite;
+pub mod sweep;
 pub mod verdict;

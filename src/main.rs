@@ -81,6 +81,43 @@ enum Cmd {
         #[arg(long, default_value_t = 600.0)]
         max_wall: f64,
     },
+    /// Randomised runs of one scenario in parallel (each seed draws its own [randomize]
+    /// values): success rate with a 95% Wilson interval, failure reasons, distributions.
+    Sweep {
+        scenario: PathBuf,
+        /// Number of runs (seeds SEED..SEED+RUNS).
+        #[arg(long, default_value_t = 100)]
+        runs: u64,
+        /// First seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Run with this planner instead of the scenario's.
+        #[arg(long)]
+        planner: Option<String>,
+        /// Run only shard I of N (default: from SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT,
+        /// or JOB_COMPLETION_INDEX with TRILIMB_SHARDS).
+        #[arg(long)]
+        shard: Option<String>,
+        /// Worker threads (default: one per core).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// One JSON result line per run on stdout (the report goes to stderr).
+        #[arg(long)]
+        json: bool,
+        /// Which runs keep their log: all, failing, none.
+        #[arg(long, default_value = "failing")]
+        record: String,
+        /// Wall-clock limit per run (s).
+        #[arg(long, default_value_t = 600.0)]
+        max_wall: f64,
+    },
+    /// Merge sweep result files (JSON lines of `sweep --json`) into one report.
+    Merge {
+        results: Vec<PathBuf>,
+        /// The merged run lines in seed order on stdout (the report goes to stderr).
+        #[arg(long)]
+        json: bool,
+    },
     /// Summarise a recorded MCAP log.
     Inspect {
         log: PathBuf,
@@ -131,6 +168,29 @@ fn main() -> ExitCode {
             max_wall,
             command_line: std::env::args().collect::<Vec<_>>().join(" "),
         }),
+        Cmd::Sweep {
+            scenario,
+            runs,
+            seed,
+            planner,
+            shard,
+            threads,
+            json,
+            record,
+            max_wall,
+        } => trilimb::cli::sweep(&trilimb::cli::SweepArgs {
+            scenario,
+            runs,
+            seed,
+            planner,
+            shard,
+            threads,
+            json,
+            record,
+            max_wall,
+            command_line: std::env::args().collect::<Vec<_>>().join(" "),
+        }),
+        Cmd::Merge { results, json } => trilimb::cli::merge(&results, json),
         Cmd::Inspect { log, json } => trilimb::cli::inspect(&log, json),
         Cmd::Model { model, fk } => trilimb::cli::model(&model, fk.as_deref()),
         Cmd::Compare {

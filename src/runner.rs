@@ -168,6 +168,11 @@ pub fn run_observed(
     let seed = opts.seed.unwrap_or(sc.seed);
     // The seed is the run's only source of randomness: the GA planners seed their RNG from it.
     let seeded = sc.for_seed(seed);
+    let randomized_model = sc
+        .randomize
+        .as_ref()
+        .map(|_| sc.model_for_seed(model, seed));
+    let model = randomized_model.as_ref().unwrap_or(model);
     let sc = &seeded;
     let mut sim = Sim::new(model, sc);
     let mut planner = make_planner(model, sc, seed);
@@ -397,6 +402,9 @@ pub fn run_observed(
                 events.push(e);
             }
             metrics.task_complete = cmd.done;
+            if cmd.done && metrics.task_time.is_none() {
+                metrics.task_time = Some(t);
+            }
             if cmd.failed.is_some() && metrics.task_failure.is_none() {
                 metrics.task_failure = cmd.failed.clone();
             }

@@ -76,6 +76,8 @@ pub struct Metrics {
     /// (limb, final distance from the goal m), for cup_at criteria; NaN when not attached.
     pub cup_at_error: Vec<(String, f64)>,
     pub task_complete: bool,
+    /// s: when the planner first reported the task done (time to goal).
+    pub task_time: Option<f64>,
     pub task_failure: Option<String>,
     /// Largest |actual − scheduled| spawn or despawn time, s; and how many were missed.
     pub schedule_error: f64,

@@ -1,0 +1,264 @@
+//! `trilimb sweep` and `trilimb merge`: reproducible runs, shards that merge into the
+//! unsharded result, the same results on one and two threads, the success rate the README
+//! claims, and SIGINT.
+
+mod common;
+
+use common::{bin, root};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn tmp(name: &str) -> PathBuf {
+    common::tmp("sweep", name)
+}
+
+/// A 1 s stand whose cup limits are drawn so low that some seeds lose a cup.
+fn weak_stand(dir: &Path, duration: f64) -> PathBuf {
+    let text = std::fs::read_to_string(root().join("worlds/stand.toml"))
+        .unwrap()
+        .replace("duration = 10.5", &format!("duration = {duration}"))
+        .replace("duration = 10.0", &format!("duration = {}", duration - 0.5))
+        .replace("../models", &root().join("models").display().to_string())
+        + "\n[randomize]\ncup_limit_scale = [0.005, 0.06]\nfriction = [0.6, 1.0]\nperception_latency = [0.0, 0.3]\n";
+    let p = dir.join("weak_stand.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn sweep(dir: &Path, args: &[&str]) -> (i32, String, String) {
+    let o = Command::new(bin())
+        .current_dir(dir)
+        .arg("sweep")
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).to_string(),
+        String::from_utf8_lossy(&o.stderr).to_string(),
+    )
+}
+
+/// The run lines without their wall-clock part.
+fn lines(json: &str) -> Vec<serde_json::Value> {
+    json.lines()
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+            v.as_object_mut().unwrap().remove("timing");
+            v
+        })
+        .collect()
+}
+
+#[test]
+fn a_failing_sweep_run_reproduces_alone_with_its_seed() {
+    let d = tmp("repro");
+    let sc = weak_stand(&d, 1.0);
+    let s = sc.to_str().unwrap();
+    let (code, out, err) = sweep(&d, &[s, "--runs", "12", "--json", "--record", "none"]);
+    assert_eq!(code, 0, "{err}");
+    let runs = lines(&out);
+    assert_eq!(runs.len(), 12);
+    let failing: Vec<&serde_json::Value> = runs.iter().filter(|r| r["passed"] == false).collect();
+    assert!(
+        !failing.is_empty() && failing.len() < 12,
+        "want a mix: {err}"
+    );
+    assert!(
+        err.contains(&format!("success {}/12", 12 - failing.len())),
+        "{err}"
+    );
+    for r in failing.iter().take(2) {
+        let seed = r["seed"].as_u64().unwrap().to_string();
+        let o = Command::new(bin())
+            .args(["run", "-q", "--no-record", s, "--seed", &seed])
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(o.status.code(), Some(1), "{stdout}");
+        for m in r["measured"].as_array().unwrap() {
+            let (name, measured) = m.as_str().unwrap().split_once(": ").unwrap();
+            let line = stdout
+                .lines()
+                .find(|l| l.contains("[FAIL]") && l.contains(name))
+                .unwrap_or_else(|| panic!("seed {seed}: {name} did not fail alone:\n{stdout}"));
+            assert!(line.contains(measured), "seed {seed}: {line} vs {measured}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn three_shards_merged_give_exactly_the_unsharded_sweep() {
+    let d = tmp("shards");
+    let sc = weak_stand(&d, 1.0);
+    let s = sc.to_str().unwrap();
+    let common = [s, "--runs", "15", "--seed", "100", "--record", "none"];
+    let (_, whole_json, whole_report) = sweep(&d, &[&common[..], &["--json"]].concat());
+    let (_, whole_text, _) = sweep(&d, &common);
+    assert_eq!(
+        whole_text, whole_report,
+        "the report is the same with and without --json"
+    );
+    let mut files = Vec::new();
+    for i in 0..3 {
+        let shard = format!("{i}/3");
+        let (code, out, err) = sweep(&d, &[&common[..], &["--json", "--shard", &shard]].concat());
+        assert_eq!(code, 0, "{err}");
+        assert_eq!(out.lines().count(), 5);
+        let f = d.join(format!("shard{i}.jsonl"));
+        std::fs::write(&f, out).unwrap();
+        files.push(f);
+    }
+    // The Slurm array variables pick the same shard as --shard.
+    let o = Command::new(bin())
+        .current_dir(&d)
+        .args(["sweep"])
+        .args(&common[..])
+        .arg("--json")
+        .env("SLURM_ARRAY_TASK_ID", "1")
+        .env("SLURM_ARRAY_TASK_COUNT", "3")
+        .output()
+        .unwrap();
+    assert_eq!(
+        lines(&String::from_utf8_lossy(&o.stdout)),
+        lines(&std::fs::read_to_string(&files[1]).unwrap())
+    );
+    let merged = Command::new(bin())
+        .arg("merge")
+        .args(&files)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert_eq!(merged.status.code(), Some(0));
+    assert_eq!(
+        lines(&String::from_utf8_lossy(&merged.stdout)),
+        lines(&whole_json)
+    );
+    let merged_text = Command::new(bin())
+        .arg("merge")
+        .args(&files)
+        .output()
+        .unwrap();
+    assert_eq!(String::from_utf8_lossy(&merged_text.stdout), whole_text);
+    // A seed twice is refused.
+    let twice = Command::new(bin())
+        .arg("merge")
+        .arg(&files[0])
+        .arg(&files[0])
+        .output()
+        .unwrap();
+    assert_eq!(twice.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_twenty_run_sweep_gives_the_same_results_on_one_and_two_threads() {
+    let d = tmp("threads");
+    let sc = weak_stand(&d, 1.0);
+    let s = sc.to_str().unwrap();
+    let run = |t: &str| {
+        let (code, out, err) = sweep(
+            &d,
+            &[
+                s,
+                "--runs",
+                "20",
+                "--json",
+                "--record",
+                "none",
+                "--threads",
+                t,
+            ],
+        );
+        assert_eq!(code, 0, "{err}");
+        lines(&out)
+    };
+    let (one, two) = (run("1"), run("2"));
+    assert_eq!(one.len(), 20);
+    assert_eq!(one, two);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn the_bundled_reach_dynamic_sweep_keeps_the_success_rate_the_readme_claims() {
+    // README: 20/20 over seeds 0..19, 95% Wilson interval 83.9%..100%.
+    let d = tmp("claim");
+    let sc = root().join("worlds/sweeps/reach_dynamic.toml");
+    let (code, out, err) = sweep(
+        &d,
+        &[
+            sc.to_str().unwrap(),
+            "--runs",
+            "20",
+            "--json",
+            "--record",
+            "none",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    let runs = lines(&out);
+    let passed = runs.iter().filter(|r| r["passed"] == true).count();
+    assert!(passed as f64 / 20.0 >= 0.839, "{passed}/20 passed:\n{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[cfg(unix)]
+#[test]
+fn sigint_during_a_sweep_finishes_the_open_logs_and_reports_what_completed() {
+    let d = tmp("sigint");
+    let sc = weak_stand(&d, 600.0);
+    let child = Command::new(bin())
+        .current_dir(&d)
+        .args([
+            "sweep",
+            sc.to_str().unwrap(),
+            "--runs",
+            "4",
+            "--threads",
+            "2",
+            "--record",
+            "all",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(2000));
+    assert!(Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success());
+    let o = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("interrupted: 2 of 4 runs completed"),
+        "{stderr}"
+    );
+    let logs: Vec<PathBuf> = std::fs::read_dir(d.join("logs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(logs.len(), 2, "one log per started run: {logs:?}");
+    for log in &logs {
+        let bytes = std::fs::read(log).unwrap();
+        let mut status = None;
+        for m in mcap::MessageStream::new(&bytes).unwrap() {
+            let m = m.expect("a finished, readable log");
+            if m.channel.topic == "/verdict" {
+                status = Some(
+                    serde_json::from_slice::<serde_json::Value>(&m.data).unwrap()["status"].clone(),
+                );
+            }
+        }
+        assert_eq!(
+            status,
+            Some(serde_json::json!("interrupted")),
+            "{}",
+            log.display()
+        );
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
