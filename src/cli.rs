@@ -463,14 +463,14 @@ pub fn sweep(args: &SweepArgs) -> u8 {
     };
     if let Some(p) = &args.planner {
         let ok = match p.as_str() {
-            "progressive_ga" | "vsga" => sc.task.reach.is_some(),
+            "progressive_ga" | "vsga" | "rrt_connect" => sc.task.reach.is_some(),
             "two_grade" => sc.task.climb.is_some(),
             "script" => !sc.task.step.is_empty(),
             _ => false,
         };
         if !ok {
             eprintln!(
-                "error: --planner {p}: not a planner for the task of {} (script needs [[task.step]], progressive_ga/vsga [task.reach], two_grade [task.climb])",
+                "error: --planner {p}: not a planner for the task of {} (script needs [[task.step]], progressive_ga/vsga/rrt_connect [task.reach], two_grade [task.climb])",
                 args.scenario.display()
             );
             return EXIT_BAD_INPUT;

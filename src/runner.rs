@@ -121,6 +121,22 @@ pub fn make_planner(model: &RobotModel, sc: &Scenario, seed: u64) -> Box<dyn Pla
                 Box::new(ProgressiveGa::new(model, task, ga, seed))
             }
         }
+        ("rrt_connect", Some(r)) => {
+            let task = ReachTask {
+                limb: model.limb_id(&r.limb).unwrap_or(0),
+                target: Vector3::from(r.target),
+                tolerance: r.tolerance,
+                balance_margin: r.balance_margin,
+                planes: Vec::new(),
+                support: None,
+            };
+            Box::new(crate::plan::rrt_connect::RrtConnect::new(
+                model,
+                task,
+                sc.task.rrt.unwrap_or_default(),
+                seed,
+            ))
+        }
         ("two_grade", _) => {
             let moves = sc
                 .task

@@ -204,5 +204,6 @@ pub trait Planner {
 pub mod compliance;
 pub mod ga;
 pub mod progressive_ga;
+pub mod rrt_connect;
 pub mod spline;
 pub mod two_grade;

@@ -477,6 +477,57 @@ pub fn plan_phase_with(
     }
 }
 
+/// Balance (ours, SPEC §2) once the moving cup has let go: the line through the two
+/// holding cups, the unit direction from it toward the moving cup's side, and the largest
+/// distance the centre of mass may have on that side (None unless exactly two hold).
+pub fn support_line(
+    task: &ReachTask,
+    obs: &Observation,
+) -> Option<([Vector3<f64>; 2], Vector3<f64>, f64)> {
+    let held: Vec<Vector3<f64>> = obs
+        .cups
+        .iter()
+        .enumerate()
+        .filter(|(i, c)| *i != task.limb && c.holding())
+        .filter_map(|(_, c)| c.anchor)
+        .collect();
+    let [p1, p2] = held[..] else {
+        return None;
+    };
+    let up = obs.up;
+    let line = (p2 - p1).normalize();
+    let to_cup = obs.cups[task.limb].face - p1;
+    let out = (to_cup - line * to_cup.dot(&line) - up * to_cup.dot(&up)).normalize();
+    Some(([p1, p2], out, task.balance_margin + BALANCE_SLACK))
+}
+
+/// Cumulative joint-space length (largest joint step, rad) along a polyline.
+pub fn arc_lengths(path: &[[f64; 3]]) -> Vec<f64> {
+    let mut arc = vec![0.0];
+    for w in path.windows(2) {
+        let step = (0..3)
+            .map(|k| (w[1][k] - w[0][k]).abs())
+            .fold(0.0, f64::max);
+        let last = *arc.last().unwrap_or(&0.0);
+        arc.push(last + step);
+    }
+    arc
+}
+
+/// The point of a polyline at fraction `u` of its duration, with a quintic arc-length
+/// profile (starts and stops at rest).
+pub fn polyline_at(path: &[[f64; 3]], arc: &[f64], u: f64) -> [f64; 3] {
+    if path.len() < 2 {
+        return path.first().copied().unwrap_or([0.0; 3]);
+    }
+    let total = *arc.last().unwrap_or(&0.0);
+    let want = super::script::smooth(u) * total;
+    let i = arc.partition_point(|&a| a < want).clamp(1, path.len() - 1);
+    let seg = (arc[i] - arc[i - 1]).max(1e-12);
+    let v = ((want - arc[i - 1]) / seg).clamp(0.0, 1.0);
+    std::array::from_fn(|k| path[i - 1][k] + (path[i][k] - path[i - 1][k]) * v)
+}
+
 /// The progressive-GA planner behind the [`Planner`] trait.
 pub struct ProgressiveGa {
     task: ReachTask,
@@ -664,22 +715,7 @@ impl Planner for ProgressiveGa {
                 self.prepared = true;
                 self.base = cmd.planned_base;
                 self.targets = cmd.worm_targets.clone();
-                let held: Vec<Vector3<f64>> = obs
-                    .cups
-                    .iter()
-                    .enumerate()
-                    .filter(|(i, c)| *i != self.task.limb && c.holding())
-                    .filter_map(|(_, c)| c.anchor)
-                    .collect();
-                if let [p1, p2] = held[..] {
-                    let up = obs.up;
-                    let line = (p2 - p1).normalize();
-                    let to_cup = obs.cups[self.task.limb].face - p1;
-                    let mut out = to_cup - line * to_cup.dot(&line) - up * to_cup.dot(&up);
-                    out = out.normalize();
-                    self.task.support =
-                        Some(([p1, p2], out, self.task.balance_margin + BALANCE_SLACK));
-                }
+                self.task.support = support_line(&self.task, obs);
                 cmd.phase = Some("progressive GA: reach".into());
             }
             cmd.done = false;
@@ -695,17 +731,9 @@ impl Planner for ProgressiveGa {
             let elapsed = obs.time - self.phase_start;
             if !self.path.is_empty() && elapsed < self.phase_duration {
                 // Follow the polyline at the quintic arc-length profile.
-                let total = *self.arc.last().unwrap_or(&0.0);
-                let want = super::script::smooth(elapsed / self.phase_duration) * total;
-                let i = self
-                    .arc
-                    .partition_point(|&a| a < want)
-                    .clamp(1, self.path.len() - 1);
-                let seg = (self.arc[i] - self.arc[i - 1]).max(1e-12);
-                let u = ((want - self.arc[i - 1]) / seg).clamp(0.0, 1.0);
+                let at = polyline_at(&self.path, &self.arc, elapsed / self.phase_duration);
                 for (k, &j) in limb.worm.iter().enumerate() {
-                    self.targets[j] =
-                        self.path[i - 1][k] + (self.path[i][k] - self.path[i - 1][k]) * u;
+                    self.targets[j] = at[k];
                 }
             } else {
                 if let Some(end) = self.path.last() {
@@ -791,14 +819,7 @@ impl Planner for ProgressiveGa {
                         }
                         cmd.cup_path = Some(cup_path);
                         self.path = std::iter::once(start).chain(plan.path).collect();
-                        self.arc = vec![0.0];
-                        for w in self.path.windows(2) {
-                            let step = (0..3)
-                                .map(|k| (w[1][k] - w[0][k]).abs())
-                                .fold(0.0, f64::max);
-                            let last = *self.arc.last().unwrap_or(&0.0);
-                            self.arc.push(last + step);
-                        }
+                        self.arc = arc_lengths(&self.path);
                         // Quintic peak speed is 1.875 × the mean: pick the duration for it.
                         let total = *self.arc.last().unwrap_or(&0.0);
                         self.phase_duration = (1.875 * total / self.params.exec_speed).max(0.05);

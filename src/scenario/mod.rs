@@ -217,6 +217,9 @@ pub struct TaskSpec {
     /// Variable-structure GA rules and weights (defaults in `plan::progressive_ga::VsParams`).
     #[serde(default)]
     pub vsga: Option<crate::plan::progressive_ga::VsParams>,
+    /// RRT-Connect parameters (defaults in `plan::rrt_connect::RrtParams`).
+    #[serde(default)]
+    pub rrt: Option<crate::plan::rrt_connect::RrtParams>,
     /// The climb of the two-grade planner (Method B): cups to put on steel surfaces.
     #[serde(default)]
     pub climb: Option<ClimbSpec>,
@@ -843,11 +846,26 @@ impl Validator<'_> {
                     return Err(self.bad("task", "has no step"));
                 }
             }
-            "progressive_ga" | "vsga" => {
-                let r =
-                    f.task.reach.as_ref().ok_or_else(|| {
-                        self.bad("task.reach", "the GA planners need a reach task")
-                    })?;
+            "progressive_ga" | "vsga" | "rrt_connect" => {
+                let r = f.task.reach.as_ref().ok_or_else(|| {
+                    self.bad(
+                        "task.reach",
+                        "the GA and RRT-Connect planners need a reach task",
+                    )
+                })?;
+                if let Some(p) = &f.task.rrt {
+                    if p.max_iterations == 0 {
+                        return Err(self.bad("task.rrt.max_iterations", "must be at least 1"));
+                    }
+                    for (k, v) in [
+                        ("step", p.step),
+                        ("resolution", p.resolution),
+                        ("exec_speed", p.exec_speed),
+                    ] {
+                        self.positive(&format!("task.rrt.{k}"), v)?;
+                    }
+                    self.non_negative("task.rrt.clearance", p.clearance)?;
+                }
                 self.limb("task.reach.limb", &r.limb)?;
                 for (i, v) in r.target.iter().enumerate() {
                     self.finite(&format!("task.reach.target[{i}]"), *v)?;
@@ -969,7 +987,7 @@ impl Validator<'_> {
                 return Err(self.bad(
                     "task.planner",
                     format!(
-                    "unknown planner '{other}' (available: script, progressive_ga, vsga, two_grade)"
+                    "unknown planner '{other}' (available: script, progressive_ga, vsga, rrt_connect, two_grade)"
                 ),
                 ));
             }
