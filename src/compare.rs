@@ -85,13 +85,7 @@ pub fn compare(
                     planner: planner.clone(),
                     seed: *seed,
                     passed: r.verdict.passed(),
-                    failed_criteria: r
-                        .verdict
-                        .criteria
-                        .iter()
-                        .filter(|c| !c.passed)
-                        .map(|c| format!("{}: {}", c.name, c.measured))
-                        .collect(),
+                    failed_criteria: r.verdict.failed_measured(),
                     time_to_target: m.reach_time,
                     cup_path_length: m.cup_path_length,
                     joint_travel: m.joint_travel,

@@ -133,9 +133,7 @@ pub fn run_case(file: &Path, opts: &SuiteOptions) -> SuiteCase {
         passed: r.verdict.passed() && error.is_none(),
         failed: r
             .verdict
-            .criteria
-            .iter()
-            .filter(|c| !c.passed)
+            .failed()
             .map(|c| format!("{}: {} (expected {})", c.name, c.measured, c.expected))
             .chain(
                 r.verdict

@@ -178,20 +178,8 @@ pub fn run_one(model: &RobotModel, sc: &Scenario, seed: u64, opts: &SweepOptions
         drawn: serde_json::to_value(sc.drawn(seed)).unwrap_or_default(),
         status: r.verdict.status.name().to_string(),
         passed,
-        failed: r
-            .verdict
-            .criteria
-            .iter()
-            .filter(|c| !c.passed)
-            .map(|c| c.name.clone())
-            .collect(),
-        measured: r
-            .verdict
-            .criteria
-            .iter()
-            .filter(|c| !c.passed)
-            .map(|c| format!("{}: {}", c.name, c.measured))
-            .collect(),
+        failed: r.verdict.failed().map(|c| c.name.clone()).collect(),
+        measured: r.verdict.failed_measured(),
         sim_time: r.metrics.sim_time,
         time_to_goal: r.metrics.task_time.filter(|_| r.metrics.task_complete),
         min_clearance: Some(r.metrics.min_clearance).filter(|c| c.is_finite()),

@@ -60,6 +60,18 @@ impl Verdict {
     pub fn passed(&self) -> bool {
         self.status == Status::Pass
     }
+
+    /// The criteria that failed.
+    pub fn failed(&self) -> impl Iterator<Item = &CriterionResult> {
+        self.criteria.iter().filter(|c| !c.passed)
+    }
+
+    /// "criterion: measured" of each failed criterion.
+    pub fn failed_measured(&self) -> Vec<String> {
+        self.failed()
+            .map(|c| format!("{}: {}", c.name, c.measured))
+            .collect()
+    }
 }
 
 /// What the runner measured, the inputs of the verdict.

@@ -501,6 +501,23 @@ pub fn support_line(
     Some(([p1, p2], out, task.balance_margin + BALANCE_SLACK))
 }
 
+/// What a reach planner does before it plans the limb's path: the balance shift toward the
+/// holding cups' line (`balance_margin`), release of the moving cup, 0.3 s for the brakes.
+pub fn reach_prep(model: &RobotModel, task: &ReachTask) -> ScriptPlanner {
+    let limb = model.limbs[task.limb].name.clone();
+    ScriptPlanner::new(vec![
+        Step::ShiftBody {
+            duration: 3.0,
+            by: None,
+            unload: Some(limb.clone()),
+            center: false,
+            margin: task.balance_margin,
+        },
+        Step::Release { limb },
+        Step::Hold { duration: 0.3 },
+    ])
+}
+
 /// Cumulative joint-space length (largest joint step, rad) along a polyline.
 pub fn arc_lengths(path: &[[f64; 3]]) -> Vec<f64> {
     let mut arc = vec![0.0];
@@ -575,18 +592,7 @@ impl ProgressiveGa {
     }
 
     pub fn new(model: &RobotModel, task: ReachTask, params: GaParams, seed: u64) -> ProgressiveGa {
-        let limb = model.limbs[task.limb].name.clone();
-        let prep = ScriptPlanner::new(vec![
-            Step::ShiftBody {
-                duration: 3.0,
-                by: None,
-                unload: Some(limb.clone()),
-                center: false,
-                margin: task.balance_margin,
-            },
-            Step::Release { limb },
-            Step::Hold { duration: 0.3 },
-        ]);
+        let prep = reach_prep(model, &task);
         ProgressiveGa {
             task,
             params,

@@ -12,13 +12,14 @@
 //! stays within the balance margin (ours, SPEC §2). An edge is valid when every
 //! configuration along it at `resolution` is.
 
-use super::progressive_ga::{arc_lengths, polyline_at, support_line, ReachTask, SURFACE_CLEARANCE};
+use super::progressive_ga::{
+    arc_lengths, polyline_at, reach_prep, support_line, ReachTask, SURFACE_CLEARANCE,
+};
 use super::script::ScriptPlanner;
 use super::{Command, Observation, Param, Planner, Problem, Solution, Status, Termination};
 use crate::kin;
 use crate::kin::check::{Checker, Environment, KnownObstacle};
 use crate::model::RobotModel;
-use crate::scenario::Step;
 use nalgebra::{Isometry3, Point3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -220,18 +221,7 @@ pub struct RrtConnect {
 
 impl RrtConnect {
     pub fn new(model: &RobotModel, task: ReachTask, params: RrtParams, seed: u64) -> RrtConnect {
-        let limb = model.limbs[task.limb].name.clone();
-        let prep = ScriptPlanner::new(vec![
-            Step::ShiftBody {
-                duration: 3.0,
-                by: None,
-                unload: Some(limb.clone()),
-                center: false,
-                margin: task.balance_margin,
-            },
-            Step::Release { limb },
-            Step::Hold { duration: 0.3 },
-        ]);
+        let prep = reach_prep(model, &task);
         RrtConnect {
             task,
             params,

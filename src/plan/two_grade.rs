@@ -920,6 +920,10 @@ enum Stage {
 #[derive(Debug, Clone, Default)]
 struct Grade2 {
     on: bool,
+    /// The obstacles the path ahead was last checked against.
+    checked: Vec<String>,
+    /// The controller of the moving limb, built when the second grade switches on.
+    compliance: Option<Compliance>,
     since: f64,
     /// Accumulated correction of yaw, pitch, knee (rad).
     offset: [f64; 3],
@@ -1487,12 +1491,19 @@ impl TwoGrade {
             .cloned()
             .collect();
         if !active.is_empty() && p.compliance && self.rules.is_some() {
-            let here = self.limb_clearance(model, &obs.base, obs.q, li, &active);
-            if !self.grade2.on {
+            // The rest of the path only shrinks as the spline runs, so whether it is
+            // threatened changes only when the set of obstacles does.
+            let names: Vec<String> = active.iter().map(|o| o.name.clone()).collect();
+            if !self.grade2.on && names != self.grade2.checked {
+                self.grade2.checked = names;
                 let ahead = self.path_clearance(model, &plan.spline, s, &active);
                 if ahead < p.threat_clearance {
                     self.grade2.on = true;
                     self.grade2.since = obs.time;
+                    self.grade2.compliance = self
+                        .rules
+                        .clone()
+                        .map(|rules| Compliance::new(model, rules, li));
                     say(cmd, format!(
                         "phase 2 (second grade): virtual compliance on, the path ahead passes {:.1} mm from {}",
                         ahead.max(0.0) * 1e3,
@@ -1500,8 +1511,8 @@ impl TwoGrade {
                     ));
                 }
             }
-            if self.grade2.on {
-                let comp = Compliance::new(model, self.rules.clone().expect("checked"), li);
+            if let Some(comp) = self.grade2.compliance.as_ref().filter(|_| self.grade2.on) {
+                let here = self.limb_clearance(model, &obs.base, obs.q, li, &active);
                 let poses = kin::forward(model, &obs.base, obs.q);
                 let tick: ComplianceTick = comp.tick(model, &poses, &active);
                 for k in 0..3 {
