@@ -40,19 +40,48 @@ pub struct RunArgs {
     pub command_line: String,
     /// s of wall time before the run is stopped with the verdict `timeout`.
     pub max_wall: f64,
+    /// Run with this planner instead of the scenario's.
+    pub planner: Option<String>,
+}
+
+/// `--planner P`: runs the scenario's task with planner `P` instead of its own. Err: the
+/// exit code for a planner that cannot do the task (the message is printed).
+fn override_planner(sc: &mut Scenario, p: &str, scenario: &Path) -> Result<(), u8> {
+    let ok = match p {
+        "progressive_ga" | "vsga" | "rrt_connect" => {
+            sc.task.reach.is_some() || sc.task.climb.is_some()
+        }
+        "two_grade" => sc.task.climb.is_some(),
+        "script" => !sc.task.step.is_empty(),
+        _ => false,
+    };
+    if !ok {
+        eprintln!(
+            "error: --planner {p}: not a planner for the task of {} (script needs [[task.step]], progressive_ga/vsga/rrt_connect [task.reach] or [task.climb], two_grade [task.climb])",
+            scenario.display()
+        );
+        return Err(EXIT_BAD_INPUT);
+    }
+    sc.task.planner = p.to_string();
+    Ok(())
 }
 
 /// `trilimb run`: returns 0 pass, 1 fail, 2 bad input.
 pub fn run(args: &RunArgs) -> u8 {
     let loaded = Scenario::load(&args.scenario)
         .and_then(|sc| RobotModel::load(&sc.model_path).map(|m| (sc, m)));
-    let (sc, model) = match loaded {
+    let (mut sc, model) = match loaded {
         Ok(x) => x,
         Err(e) => {
             eprintln!("error: {e}");
             return if e.is_bad_input() { EXIT_BAD_INPUT } else { 1 };
         }
     };
+    if let Some(p) = &args.planner {
+        if let Err(code) = override_planner(&mut sc, p, &args.scenario) {
+            return code;
+        }
+    }
     let seed_used = args.seed.unwrap_or(sc.seed);
     let mut recorder = None;
     if args.record {
@@ -462,20 +491,9 @@ pub fn sweep(args: &SweepArgs) -> u8 {
         }
     };
     if let Some(p) = &args.planner {
-        let ok = match p.as_str() {
-            "progressive_ga" | "vsga" | "rrt_connect" => sc.task.reach.is_some(),
-            "two_grade" => sc.task.climb.is_some(),
-            "script" => !sc.task.step.is_empty(),
-            _ => false,
-        };
-        if !ok {
-            eprintln!(
-                "error: --planner {p}: not a planner for the task of {} (script needs [[task.step]], progressive_ga/vsga/rrt_connect [task.reach], two_grade [task.climb])",
-                args.scenario.display()
-            );
-            return EXIT_BAD_INPUT;
+        if let Err(code) = override_planner(&mut sc, p, &args.scenario) {
+            return code;
         }
-        sc.task.planner = p.clone();
     }
     let shard = match &args.shard {
         Some(s) => match crate::sweep::parse_shard(s) {

@@ -37,6 +37,9 @@ enum Cmd {
         /// Wall-clock limit (s): a run still going then ends with the verdict `timeout`.
         #[arg(long, default_value_t = 600.0)]
         max_wall: f64,
+        /// Run with this planner instead of the scenario's (as `sweep --planner`).
+        #[arg(long)]
+        planner: Option<String>,
     },
     /// Print the robot model, or with --fk the world pose of every link per configuration.
     Model {
@@ -143,6 +146,7 @@ fn main() -> ExitCode {
             out,
             no_record,
             max_wall,
+            planner,
         } => trilimb::cli::run(&trilimb::cli::RunArgs {
             scenario,
             seed,
@@ -151,6 +155,7 @@ fn main() -> ExitCode {
             record: !no_record,
             command_line: std::env::args().collect::<Vec<_>>().join(" "),
             max_wall,
+            planner,
         }),
         Cmd::Suite {
             dir,

@@ -3,6 +3,7 @@
 
 use crate::kin::check::{Checker, Environment, KnownObstacle};
 use crate::model::{JointDrive, RobotModel};
+use crate::plan::climb_replan::Avoidance;
 use crate::plan::progressive_ga::{ProgressiveGa, ReachTask};
 use crate::plan::two_grade::{ClimbMove, TwoGrade};
 use crate::plan::{
@@ -137,7 +138,7 @@ pub fn make_planner(model: &RobotModel, sc: &Scenario, seed: u64) -> Box<dyn Pla
                 seed,
             ))
         }
-        ("two_grade", _) => {
+        (name @ ("two_grade" | "progressive_ga" | "vsga" | "rrt_connect"), None) => {
             let moves = sc
                 .task
                 .climb
@@ -153,6 +154,19 @@ pub fn make_planner(model: &RobotModel, sc: &Scenario, seed: u64) -> Box<dyn Pla
                 })
                 .unwrap_or_default();
             let mut params = sc.task.two_grade.unwrap_or_default();
+            let ga = sc.task.ga.unwrap_or_default();
+            let avoidance = match name {
+                "rrt_connect" => Avoidance::Rrt(sc.task.rrt.unwrap_or_default()),
+                "progressive_ga" => Avoidance::Ga { ga, vs: None },
+                "vsga" => Avoidance::Ga {
+                    ga,
+                    vs: Some(sc.task.vsga.unwrap_or_default()),
+                },
+                _ => Avoidance::Compliance,
+            };
+            if avoidance != Avoidance::Compliance {
+                return Box::new(TwoGrade::with_avoidance(moves, params, avoidance, seed));
+            }
             if sc.task.compliance.as_ref().is_some_and(|c| !c.enabled) {
                 params.compliance = false;
             }
@@ -224,6 +238,12 @@ pub fn run_observed(
 
     for step in 0..total_steps {
         if step % control_every == 0 {
+            // The task is done and its end state has held long enough: the run ends.
+            if let (Some(done), Some(hold)) = (metrics.task_time, sc.end_after_done) {
+                if sim.time() >= done + hold - 1e-9 {
+                    break;
+                }
+            }
             if let Some(flag) = &opts.stop {
                 if flag.load(Ordering::Relaxed) {
                     stopped = Some(Status::Interrupted);

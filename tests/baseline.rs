@@ -1,9 +1,10 @@
 //! The RRT-Connect baseline on the Method A scenarios: it passes them, and re-plans when
 //! the ball of reach_dynamic is perceived.
 
+mod common;
+
 use std::path::PathBuf;
 use trilimb::model::RobotModel;
-use trilimb::runner::{run, RunOptions};
 use trilimb::scenario::Scenario;
 use trilimb::sim::EventKind;
 
@@ -17,33 +18,7 @@ fn load(name: &str) -> (RobotModel, Scenario) {
 
 fn runs(name: &str, seeds: &[u64]) -> Vec<trilimb::runner::RunResult> {
     let (m, sc) = load(name);
-    std::thread::scope(|s| {
-        let handles: Vec<_> = seeds
-            .chunks(seeds.len().div_ceil(2))
-            .map(|chunk| {
-                let (m, sc) = (&m, &sc);
-                s.spawn(move || {
-                    chunk
-                        .iter()
-                        .map(|&seed| {
-                            run(
-                                m,
-                                sc,
-                                &RunOptions {
-                                    seed: Some(seed),
-                                    ..RunOptions::default()
-                                },
-                            )
-                        })
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap())
-            .collect()
-    })
+    common::run_seeds(&m, &sc, seeds)
 }
 
 fn path_phases(r: &trilimb::runner::RunResult) -> usize {

@@ -1,13 +1,16 @@
 //! Method B (two-grade search): the fuzzy controller of the second grade, the compliance
 //! on constructed cases, the first grade's objective, and the three climb scenarios.
 
+mod common;
+
+use common::run_seeds;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::path::{Path, PathBuf};
 use trilimb::kin;
 use trilimb::kin::check::KnownObstacle;
 use trilimb::model::RobotModel;
 use trilimb::plan::compliance::{Compliance, RuleBase};
-use trilimb::runner::{run, RunOptions, RunResult};
+use trilimb::runner::RunResult;
 use trilimb::scenario::Scenario;
 use trilimb::sim::EventKind;
 
@@ -265,28 +268,6 @@ fn load(name: &str) -> (RobotModel, Scenario) {
     let sc = Scenario::load(&root().join("worlds").join(format!("{name}.toml"))).unwrap();
     let m = RobotModel::load(&sc.model_path).unwrap();
     (m, sc)
-}
-
-/// Runs `seeds` of a scenario on two threads.
-fn run_seeds(m: &RobotModel, sc: &Scenario, seeds: &[u64]) -> Vec<RunResult> {
-    let mut out: Vec<Option<RunResult>> = (0..seeds.len()).map(|_| None).collect();
-    std::thread::scope(|s| {
-        for (chunk, slots) in seeds
-            .chunks(seeds.len().div_ceil(2))
-            .zip(out.chunks_mut(seeds.len().div_ceil(2)))
-        {
-            s.spawn(move || {
-                for (seed, slot) in chunk.iter().zip(slots.iter_mut()) {
-                    let opts = RunOptions {
-                        seed: Some(*seed),
-                        ..RunOptions::default()
-                    };
-                    *slot = Some(run(m, sc, &opts));
-                }
-            });
-        }
-    });
-    out.into_iter().map(|r| r.expect("ran")).collect()
 }
 
 fn failures(rs: &[RunResult]) -> Vec<(u64, Vec<String>)> {

@@ -201,6 +201,7 @@ pub trait Planner {
     /// Called once per control tick.
     fn tick(&mut self, model: &RobotModel, obs: &Observation) -> Command;
 }
+pub mod climb_replan;
 pub mod compliance;
 pub mod ga;
 pub mod progressive_ga;

@@ -32,6 +32,7 @@
 //!   the objective point; the spline is then checked at `check_dt` for validity, balance
 //!   and clearance; if it fails, the next-fittest individual is tried.
 
+use super::climb_replan::{Avoidance, SwingQuery};
 use super::compliance::{Compliance, ComplianceTick};
 use super::spline::CubicSpline;
 use super::{
@@ -934,6 +935,9 @@ struct Grade2 {
 pub struct TwoGrade {
     moves: Vec<ClimbMove>,
     params: TwoGradeParams,
+    /// How the swing reacts to a threatening obstacle: the second grade, or a baseline's
+    /// re-plan ([`super::climb_replan`]).
+    avoidance: Avoidance,
     rules: Option<super::compliance::RuleBase>,
     rng: ChaCha8Rng,
     index: usize,
@@ -968,6 +972,7 @@ impl TwoGrade {
         TwoGrade {
             moves,
             params,
+            avoidance: Avoidance::Compliance,
             rules,
             rng: ChaCha8Rng::seed_from_u64(seed),
             index: 0,
@@ -985,6 +990,20 @@ impl TwoGrade {
             history: Vec::new(),
             compliance_ticks: 0,
             objectives: Vec::new(),
+        }
+    }
+
+    /// The climb of a baseline planner: the first grade's objective and spline, and
+    /// `avoidance` instead of the second grade when an obstacle threatens the swing.
+    pub fn with_avoidance(
+        moves: Vec<ClimbMove>,
+        params: TwoGradeParams,
+        avoidance: Avoidance,
+        seed: u64,
+    ) -> TwoGrade {
+        TwoGrade {
+            avoidance,
+            ..TwoGrade::new(moves, params, None, seed)
         }
     }
 
@@ -1170,7 +1189,7 @@ impl TwoGrade {
 
 impl Planner for TwoGrade {
     fn name(&self) -> &str {
-        "two_grade"
+        self.avoidance.planner_name()
     }
 
     fn params(&self) -> Vec<Param> {
@@ -1490,7 +1509,22 @@ impl TwoGrade {
             .filter(|o| !self.handled.contains(&o.name))
             .cloned()
             .collect();
-        if !active.is_empty() && p.compliance && self.rules.is_some() {
+        if !active.is_empty() && self.avoidance != Avoidance::Compliance {
+            let names: Vec<String> = active.iter().map(|o| o.name.clone()).collect();
+            if names != self.grade2.checked {
+                self.grade2.checked = names;
+                let ahead = self.path_clearance(model, &plan.spline, s, &active);
+                // On the approach already, the rest of the path stays as planned.
+                if ahead < p.threat_clearance && s < approach_at {
+                    return self.replan(model, cmd, ahead, &active);
+                }
+            }
+        }
+        if !active.is_empty()
+            && self.avoidance == Avoidance::Compliance
+            && p.compliance
+            && self.rules.is_some()
+        {
             // The rest of the path only shrinks as the spline runs, so whether it is
             // threatened changes only when the set of obstacles does.
             let names: Vec<String> = active.iter().map(|o| o.name.clone()).collect();
@@ -1577,6 +1611,109 @@ impl TwoGrade {
             };
         }
         Ok(())
+    }
+
+    /// A baseline's answer to a threatening obstacle: the rest of the swing re-planned
+    /// from where the limb is commanded to the first approach knot, then the approach
+    /// knots as planned; the obstacles it was planned around count as handled.
+    fn replan(
+        &mut self,
+        model: &RobotModel,
+        cmd: &mut Command,
+        ahead: f64,
+        active: &[KnownObstacle],
+    ) -> Result<(), String> {
+        let p = self.params;
+        let li = self.moves[self.index].limb;
+        let plan = self.plan.clone().ok_or("no plan")?;
+        let limb = &model.limbs[li];
+        let start: [f64; 3] = limb.worm.map(|j| self.targets[j]);
+        let goal_row = &plan.spline.knots()[plan.approach_knot];
+        let goal = [goal_row[0], goal_row[1], goal_row[2]];
+        let checker = Checker::new(model);
+        let env = Environment::new(self.planes.clone(), self.known.clone());
+        let mut q = plan.objective.q.clone();
+        for (j, v) in q.iter_mut().enumerate() {
+            if model.joints[j].limb != li {
+                *v = self.targets[j];
+            }
+        }
+        let clearance = match self.avoidance {
+            Avoidance::Rrt(r) => r.clearance,
+            _ => 0.0,
+        };
+        let query = SwingQuery {
+            model,
+            checker: &checker,
+            env: &env,
+            base: plan.objective.base,
+            q,
+            limb: li,
+            start,
+            goal,
+            clearance,
+            links: clearance_links(model, li),
+        };
+        let who = self.avoidance.planner_name();
+        let t0 = std::time::Instant::now();
+        let found = query.plan(&self.avoidance, &mut self.rng);
+        cmd.plan_time = Some(t0.elapsed().as_secs_f64());
+        let names = active
+            .iter()
+            .map(|o| o.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ");
+        let r = found.map_err(|e| {
+            format!(
+                "{who}: the path ahead passes {:.1} mm from {names} and re-planning failed: {e}",
+                ahead.max(0.0) * 1e3
+            )
+        })?;
+        if !r.generations.is_empty() {
+            cmd.progress.extend(r.generations.iter().cloned());
+        }
+        let mut knots: Vec<Vec<f64>> = r.path.iter().map(|c| c.to_vec()).collect();
+        let approach_knot = knots.len() - 1;
+        knots.extend(
+            plan.spline.knots()[plan.approach_knot + 1..]
+                .iter()
+                .cloned(),
+        );
+        let spline = CubicSpline::paced(&knots, p.exec_speed, 0.05);
+        let mut qp = plan.objective.q.clone();
+        let cup_path = knots
+            .iter()
+            .map(|k| {
+                for (&j, v) in limb.worm.iter().zip(k) {
+                    qp[j] = *v;
+                }
+                kin::cup_face(
+                    model,
+                    &kin::forward(model, &plan.objective.base, &qp),
+                    limb.cup_link,
+                )
+                .0
+            })
+            .collect::<Vec<_>>();
+        say(cmd, format!(
+            "{who}: the path ahead passes {:.1} mm from {names}: re-planned from where the limb is ({} waypoints, {:.2} rad, {:.1} ms, {:.1} s)",
+            ahead.max(0.0) * 1e3,
+            r.path.len(),
+            r.length,
+            1e3 * t0.elapsed().as_secs_f64(),
+            spline.duration()
+        ));
+        cmd.cup_path = Some(cup_path.clone());
+        self.plan = Some(MovePlan {
+            spline,
+            approach_knot,
+            cup_path,
+            ..plan
+        });
+        self.handled.extend(active.iter().map(|o| o.name.clone()));
+        self.grade2 = Grade2::default();
+        self.stage = Stage::Swing { s: 0.0 };
+        self.set_swing_targets(model, 0.0)
     }
 
     /// The phase-3 spline: the rest of the planned spline with the compliance's bend added

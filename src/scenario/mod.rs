@@ -19,6 +19,10 @@ struct ScenarioFile {
     seed: u64,
     /// s of simulated time
     duration: f64,
+    /// s: once the task is done the run goes on this long (its end state must hold) and
+    /// ends; absent: the run lasts the whole duration.
+    #[serde(default)]
+    end_after_done: Option<f64>,
     #[serde(default)]
     world: WorldSpec,
     robot: RobotSpec,
@@ -461,6 +465,8 @@ pub struct Scenario {
     pub description: String,
     pub seed: u64,
     pub duration: f64,
+    /// s the run goes on once the task is done (None: the whole duration).
+    pub end_after_done: Option<f64>,
     pub world: WorldSpec,
     pub robot: RobotSpec,
     /// The model sidecar path, resolved against the scenario's folder.
@@ -690,6 +696,7 @@ impl Scenario {
             description: f.description,
             seed: f.seed,
             duration: f.duration,
+            end_after_done: f.end_after_done,
             world: f.world,
             robot: f.robot,
             model_path,
@@ -776,6 +783,130 @@ impl Validator<'_> {
         Ok(())
     }
 
+    /// The parameter tables of the GA and RRT-Connect planners.
+    fn baseline_params(&self, f: &ScenarioFile) -> Result<()> {
+        if let Some(p) = &f.task.rrt {
+            if p.max_iterations == 0 {
+                return Err(self.bad("task.rrt.max_iterations", "must be at least 1"));
+            }
+            for (k, v) in [
+                ("step", p.step),
+                ("resolution", p.resolution),
+                ("exec_speed", p.exec_speed),
+            ] {
+                self.positive(&format!("task.rrt.{k}"), v)?;
+            }
+            self.non_negative("task.rrt.clearance", p.clearance)?;
+        }
+        if let Some(g) = &f.task.ga {
+            for (k, v) in [
+                ("population", g.population),
+                ("generations", g.generations),
+                ("steps", g.steps),
+                ("max_phases", g.max_phases),
+            ] {
+                if v == 0 {
+                    return Err(self.bad(&format!("task.ga.{k}"), "must be at least 1"));
+                }
+            }
+            self.positive("task.ga.step_deg", g.step_deg)?;
+            self.positive("task.ga.follow_deg", g.follow_deg)?;
+            self.positive("task.ga.min_step_deg", g.min_step_deg)?;
+            self.positive("task.ga.exec_speed", g.exec_speed)?;
+            self.non_negative("task.ga.c_max", g.c_max)?;
+            for (k, v) in [("pc", g.pc), ("pm", g.pm)] {
+                self.finite(&format!("task.ga.{k}"), v)?;
+                if !(0.0..=1.0).contains(&v) {
+                    return Err(self.bad(
+                        &format!("task.ga.{k}"),
+                        format!("a probability must be in [0, 1], got {v}"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The climb task and the two-grade parameters (every climb planner uses them).
+    fn climb(&self, f: &ScenarioFile) -> Result<()> {
+        let c =
+            f.task.climb.as_ref().ok_or_else(|| {
+                self.bad("task.climb", "the two-grade planner needs a climb task")
+            })?;
+        if c.moves.is_empty() {
+            return Err(self.bad("task.climb.move", "has no move"));
+        }
+        for (i, m) in c.moves.iter().enumerate() {
+            self.limb(&format!("task.climb.move[{i}].limb"), &m.limb)?;
+            for (k, v) in m.target.iter().enumerate() {
+                self.finite(&format!("task.climb.move[{i}].target[{k}]"), *v)?;
+            }
+        }
+        if let Some(g) = &f.task.two_grade {
+            for (k, v) in [
+                ("population", g.population),
+                ("generations", g.generations),
+                ("inner_generations", g.inner_generations),
+                ("new_popu", g.new_popu),
+            ] {
+                if v == 0 {
+                    return Err(self.bad(&format!("task.two_grade.{k}"), "must be at least 1"));
+                }
+            }
+            for (k, v) in [("pc", g.pc), ("pm", g.pm)] {
+                self.finite(&format!("task.two_grade.{k}"), v)?;
+                if !(0.0..=1.0).contains(&v) {
+                    return Err(self.bad(
+                        &format!("task.two_grade.{k}"),
+                        format!("a probability must be in [0, 1], got {v}"),
+                    ));
+                }
+            }
+            for (k, v) in [
+                ("exec_speed", g.exec_speed),
+                ("body_speed", g.body_speed),
+                ("check_dt", g.check_dt),
+                ("precision", g.precision),
+                ("peel_budget", g.peel_budget),
+                ("gravity", g.gravity),
+                ("attach_timeout", g.attach_timeout),
+                ("compliance_timeout", g.compliance_timeout),
+            ] {
+                self.positive(&format!("task.two_grade.{k}"), v)?;
+            }
+            for (k, v) in [
+                ("mutation_sigma", g.mutation_sigma),
+                ("c_max", g.c_max),
+                ("w_valid", g.w_valid),
+                ("w_collision", g.w_collision),
+                ("w_distance", g.w_distance),
+                ("w_balance", g.w_balance),
+                ("w_tilt", g.w_tilt),
+                ("body_range", g.body_range),
+                ("body_z_range", g.body_z_range),
+                ("body_angle_deg", g.body_angle_deg),
+                ("ankle_max_deg", g.ankle_max_deg),
+                ("clearance", g.clearance),
+                ("lift", g.lift),
+                ("approach", g.approach),
+                ("standoff", g.standoff),
+                ("creep_after", g.creep_after),
+                ("creep_speed", g.creep_speed),
+                ("max_press", g.max_press),
+                ("settle", g.settle),
+                ("threat_clearance", g.threat_clearance),
+                ("stop_clearance", g.stop_clearance),
+                ("resume_clearance", g.resume_clearance),
+                ("resume_path_clearance", g.resume_path_clearance),
+                ("precision_tilt_deg", g.precision_tilt_deg),
+                ("max_tilt_deg", g.max_tilt_deg),
+            ] {
+                self.non_negative(&format!("task.two_grade.{k}"), v)?;
+            }
+        }
+        Ok(())
+    }
+
     fn check(&self, f: &ScenarioFile) -> Result<()> {
         if f.name.trim().is_empty() {
             return Err(self.bad("name", "must not be empty"));
@@ -791,6 +922,9 @@ impl Validator<'_> {
             ));
         }
         self.positive("duration", f.duration)?;
+        if let Some(h) = f.end_after_done {
+            self.non_negative("end_after_done", h)?;
+        }
         for (i, g) in f.world.gravity.iter().enumerate() {
             self.finite(&format!("world.gravity[{i}]"), *g)?;
         }
@@ -847,135 +981,26 @@ impl Validator<'_> {
                 }
             }
             "progressive_ga" | "vsga" | "rrt_connect" => {
-                let r = f.task.reach.as_ref().ok_or_else(|| {
-                    self.bad(
-                        "task.reach",
-                        "the GA and RRT-Connect planners need a reach task",
-                    )
-                })?;
-                if let Some(p) = &f.task.rrt {
-                    if p.max_iterations == 0 {
-                        return Err(self.bad("task.rrt.max_iterations", "must be at least 1"));
+                self.baseline_params(f)?;
+                if f.task.reach.is_none() && f.task.climb.is_some() {
+                    self.climb(f)?;
+                } else {
+                    let r = f.task.reach.as_ref().ok_or_else(|| {
+                        self.bad(
+                            "task.reach",
+                            "the GA and RRT-Connect planners need a reach task or a climb task",
+                        )
+                    })?;
+                    self.limb("task.reach.limb", &r.limb)?;
+                    for (i, v) in r.target.iter().enumerate() {
+                        self.finite(&format!("task.reach.target[{i}]"), *v)?;
                     }
-                    for (k, v) in [
-                        ("step", p.step),
-                        ("resolution", p.resolution),
-                        ("exec_speed", p.exec_speed),
-                    ] {
-                        self.positive(&format!("task.rrt.{k}"), v)?;
-                    }
-                    self.non_negative("task.rrt.clearance", p.clearance)?;
-                }
-                self.limb("task.reach.limb", &r.limb)?;
-                for (i, v) in r.target.iter().enumerate() {
-                    self.finite(&format!("task.reach.target[{i}]"), *v)?;
-                }
-                self.positive("task.reach.tolerance", r.tolerance)?;
-                self.finite("task.reach.balance_margin", r.balance_margin)?;
-                if let Some(g) = &f.task.ga {
-                    for (k, v) in [
-                        ("population", g.population),
-                        ("generations", g.generations),
-                        ("steps", g.steps),
-                        ("max_phases", g.max_phases),
-                    ] {
-                        if v == 0 {
-                            return Err(self.bad(&format!("task.ga.{k}"), "must be at least 1"));
-                        }
-                    }
-                    self.positive("task.ga.step_deg", g.step_deg)?;
-                    self.positive("task.ga.follow_deg", g.follow_deg)?;
-                    self.positive("task.ga.min_step_deg", g.min_step_deg)?;
-                    self.positive("task.ga.exec_speed", g.exec_speed)?;
-                    self.non_negative("task.ga.c_max", g.c_max)?;
-                    for (k, v) in [("pc", g.pc), ("pm", g.pm)] {
-                        self.finite(&format!("task.ga.{k}"), v)?;
-                        if !(0.0..=1.0).contains(&v) {
-                            return Err(self.bad(
-                                &format!("task.ga.{k}"),
-                                format!("a probability must be in [0, 1], got {v}"),
-                            ));
-                        }
-                    }
+                    self.positive("task.reach.tolerance", r.tolerance)?;
+                    self.finite("task.reach.balance_margin", r.balance_margin)?;
                 }
             }
             "two_grade" => {
-                let c = f.task.climb.as_ref().ok_or_else(|| {
-                    self.bad("task.climb", "the two-grade planner needs a climb task")
-                })?;
-                if c.moves.is_empty() {
-                    return Err(self.bad("task.climb.move", "has no move"));
-                }
-                for (i, m) in c.moves.iter().enumerate() {
-                    self.limb(&format!("task.climb.move[{i}].limb"), &m.limb)?;
-                    for (k, v) in m.target.iter().enumerate() {
-                        self.finite(&format!("task.climb.move[{i}].target[{k}]"), *v)?;
-                    }
-                }
-                if let Some(g) = &f.task.two_grade {
-                    for (k, v) in [
-                        ("population", g.population),
-                        ("generations", g.generations),
-                        ("inner_generations", g.inner_generations),
-                        ("new_popu", g.new_popu),
-                    ] {
-                        if v == 0 {
-                            return Err(
-                                self.bad(&format!("task.two_grade.{k}"), "must be at least 1")
-                            );
-                        }
-                    }
-                    for (k, v) in [("pc", g.pc), ("pm", g.pm)] {
-                        self.finite(&format!("task.two_grade.{k}"), v)?;
-                        if !(0.0..=1.0).contains(&v) {
-                            return Err(self.bad(
-                                &format!("task.two_grade.{k}"),
-                                format!("a probability must be in [0, 1], got {v}"),
-                            ));
-                        }
-                    }
-                    for (k, v) in [
-                        ("exec_speed", g.exec_speed),
-                        ("body_speed", g.body_speed),
-                        ("check_dt", g.check_dt),
-                        ("precision", g.precision),
-                        ("peel_budget", g.peel_budget),
-                        ("gravity", g.gravity),
-                        ("attach_timeout", g.attach_timeout),
-                        ("compliance_timeout", g.compliance_timeout),
-                    ] {
-                        self.positive(&format!("task.two_grade.{k}"), v)?;
-                    }
-                    for (k, v) in [
-                        ("mutation_sigma", g.mutation_sigma),
-                        ("c_max", g.c_max),
-                        ("w_valid", g.w_valid),
-                        ("w_collision", g.w_collision),
-                        ("w_distance", g.w_distance),
-                        ("w_balance", g.w_balance),
-                        ("w_tilt", g.w_tilt),
-                        ("body_range", g.body_range),
-                        ("body_z_range", g.body_z_range),
-                        ("body_angle_deg", g.body_angle_deg),
-                        ("ankle_max_deg", g.ankle_max_deg),
-                        ("clearance", g.clearance),
-                        ("lift", g.lift),
-                        ("approach", g.approach),
-                        ("standoff", g.standoff),
-                        ("creep_after", g.creep_after),
-                        ("creep_speed", g.creep_speed),
-                        ("max_press", g.max_press),
-                        ("settle", g.settle),
-                        ("threat_clearance", g.threat_clearance),
-                        ("stop_clearance", g.stop_clearance),
-                        ("resume_clearance", g.resume_clearance),
-                        ("resume_path_clearance", g.resume_path_clearance),
-                        ("precision_tilt_deg", g.precision_tilt_deg),
-                        ("max_tilt_deg", g.max_tilt_deg),
-                    ] {
-                        self.non_negative(&format!("task.two_grade.{k}"), v)?;
-                    }
-                }
+                self.climb(f)?;
                 if f.task.compliance.is_none() {
                     return Err(self.bad(
                         "task.compliance",

@@ -19,3 +19,30 @@ pub fn tmp(group: &str, name: &str) -> PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+/// Runs `seeds` of a scenario on two threads, results in seed order.
+pub fn run_seeds(
+    m: &trilimb::model::RobotModel,
+    sc: &trilimb::scenario::Scenario,
+    seeds: &[u64],
+) -> Vec<trilimb::runner::RunResult> {
+    use trilimb::runner::{run, RunOptions};
+    let mut out: Vec<Option<trilimb::runner::RunResult>> = (0..seeds.len()).map(|_| None).collect();
+    std::thread::scope(|s| {
+        for (chunk, slots) in seeds
+            .chunks(seeds.len().div_ceil(2))
+            .zip(out.chunks_mut(seeds.len().div_ceil(2)))
+        {
+            s.spawn(move || {
+                for (seed, slot) in chunk.iter().zip(slots.iter_mut()) {
+                    let opts = RunOptions {
+                        seed: Some(*seed),
+                        ..RunOptions::default()
+                    };
+                    *slot = Some(run(m, sc, &opts));
+                }
+            });
+        }
+    });
+    out.into_iter().map(|r| r.expect("ran")).collect()
+}

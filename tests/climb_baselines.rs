@@ -1,0 +1,108 @@
+//! The baselines on the climb (README, "Baselines on the climb"): RRT-Connect and the
+//! GAs share the first grade's objective and spline, and re-plan the swing when the ball of
+//! climb_wall_sudden_obstacle threatens it, instead of Method B's virtual compliance.
+
+mod common;
+
+use std::path::PathBuf;
+use trilimb::model::RobotModel;
+use trilimb::runner::RunResult;
+use trilimb::scenario::Scenario;
+use trilimb::sim::EventKind;
+
+fn load(name: &str, planner: &str) -> (RobotModel, Scenario) {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("worlds/{name}.toml"));
+    let mut sc = Scenario::load(&p).unwrap();
+    sc.task.planner = planner.into();
+    let m = RobotModel::load(&sc.model_path).unwrap();
+    (m, sc)
+}
+
+fn runs(name: &str, planner: &str, seeds: &[u64]) -> Vec<RunResult> {
+    let (m, sc) = load(name, planner);
+    common::run_seeds(&m, &sc, seeds)
+}
+
+fn replans(r: &RunResult, planner: &str) -> Vec<String> {
+    r.events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::Phase { label } => Some(label.clone()),
+            _ => None,
+        })
+        .flat_map(|l| {
+            l.split("; ")
+                .filter(|p| p.starts_with(&format!("{planner}: ")))
+                .map(str::to_string)
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+fn failed(r: &RunResult) -> Vec<String> {
+    r.verdict
+        .criteria
+        .iter()
+        .filter(|c| !c.passed)
+        .map(|c| format!("{}: {}", c.name, c.measured))
+        .collect()
+}
+
+#[test]
+fn without_an_obstacle_rrt_connect_climbs_like_the_two_grade_planner() {
+    // No obstacle: nothing to re-plan; the run follows the first grade's spline.
+    for r in runs("climb_wall", "rrt_connect", &[0, 1]) {
+        assert!(r.verdict.passed(), "seed {}: {:?}", r.seed, failed(&r));
+        assert!(replans(&r, "rrt_connect").is_empty());
+    }
+}
+
+#[test]
+fn rrt_connect_replans_around_the_sudden_obstacle_once_per_run() {
+    let rs = runs("climb_wall_sudden_obstacle", "rrt_connect", &[0, 1, 2, 3]);
+    for r in &rs {
+        let rp = replans(r, "rrt_connect");
+        assert_eq!(rp.len(), 1, "seed {}: {rp:?}", r.seed);
+        assert!(
+            rp[0].contains("re-planned from where the limb is"),
+            "{rp:?}"
+        );
+        // Planned after perception: the obstacle was reported before the re-plan.
+        let perceived = r
+            .events
+            .iter()
+            .find(|e| matches!(e.kind, EventKind::ObstaclePerceived { .. }))
+            .map(|e| e.time)
+            .expect("perceived");
+        let replanned = r
+            .events
+            .iter()
+            .find(|e| matches!(&e.kind, EventKind::Phase { label } if label.contains("re-planned")))
+            .map(|e| e.time)
+            .expect("re-planned");
+        assert!(replanned >= perceived, "{replanned} < {perceived}");
+    }
+    // Measured (README table and "Baselines on the climb"): seed 1 passes; in 2 and 3 the
+    // re-planned path passes the ball closer than the 7 mm margin.
+    let passed: Vec<u64> = rs
+        .iter()
+        .filter(|r| r.verdict.passed())
+        .map(|r| r.seed)
+        .collect();
+    assert!(passed.contains(&1), "passed: {passed:?}");
+}
+
+#[test]
+fn the_plain_progressive_ga_ignores_the_ball_and_fails_the_clearance() {
+    // Method A's plain GA has no obstacle term (as in reach_dynamic): its re-planned path
+    // runs through where the ball is.
+    for r in runs("climb_wall_sudden_obstacle", "progressive_ga", &[1, 2]) {
+        assert_eq!(replans(&r, "progressive_ga").len(), 1, "seed {}", r.seed);
+        let f = failed(&r);
+        assert!(
+            f.iter().any(|c| c.starts_with("min_clearance")),
+            "seed {}: {f:?}",
+            r.seed
+        );
+    }
+}
