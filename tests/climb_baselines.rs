@@ -82,21 +82,26 @@ fn rrt_connect_replans_around_the_sudden_obstacle_once_per_run() {
             .expect("re-planned");
         assert!(replanned >= perceived, "{replanned} < {perceived}");
     }
-    // Measured (README table and "Baselines on the climb"): seed 1 passes; in 2 and 3 the
-    // re-planned path passes the ball closer than the 7 mm margin.
-    let passed: Vec<u64> = rs
-        .iter()
-        .filter(|r| r.verdict.passed())
-        .map(|r| r.seed)
-        .collect();
-    assert!(passed.contains(&1), "passed: {passed:?}");
+    // Measured (README, "Baselines on the climb"): seeds 0-9 all pass, 10.9-17.5 mm from
+    // the ball.
+    for r in &rs {
+        assert!(r.verdict.passed(), "seed {}: {:?}", r.seed, failed(r));
+    }
+}
+
+#[test]
+fn the_variable_structure_ga_replans_past_the_ball() {
+    for r in runs("climb_wall_sudden_obstacle", "vsga", &[1]) {
+        assert_eq!(replans(&r, "vsga").len(), 1, "seed {}", r.seed);
+        assert!(r.verdict.passed(), "seed {}: {:?}", r.seed, failed(&r));
+    }
 }
 
 #[test]
 fn the_plain_progressive_ga_ignores_the_ball_and_fails_the_clearance() {
     // Method A's plain GA has no obstacle term (as in reach_dynamic): its re-planned path
     // runs through where the ball is.
-    for r in runs("climb_wall_sudden_obstacle", "progressive_ga", &[1, 2]) {
+    for r in runs("climb_wall_sudden_obstacle", "progressive_ga", &[0, 1]) {
         assert_eq!(replans(&r, "progressive_ga").len(), 1, "seed {}", r.seed);
         let f = failed(&r);
         assert!(

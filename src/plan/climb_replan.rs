@@ -4,7 +4,8 @@
 //! differs is how the swing reacts when a perceived obstacle threatens the path ahead.
 //! Method B bends the limb by virtual compliance; a baseline stops following the spline and
 //! re-plans the rest of the swing, from where the limb is commanded to the first approach
-//! knot (`approach` out from the wall), around what it knows:
+//! knot (`approach` out from the wall, 30/20/10 mm) that is `GOAL_CLEARANCE` clear of every
+//! known obstacle (else the clearest), around what it knows:
 //! - `rrt_connect`: RRT-Connect in the moving limb's joint space over the shared validity
 //!   checker (joint limits, self-, surface- and obstacle collision, `[task.rrt] clearance`
 //!   from every known obstacle), shortcut, then densified to `resolution` so that the
@@ -24,6 +25,9 @@ use nalgebra::{Isometry3, Vector3};
 use rand_chacha::ChaCha8Rng;
 
 type Q = [f64; 3];
+
+/// m: a re-plan aims at the first approach knot this clear of every known obstacle.
+pub const GOAL_CLEARANCE: f64 = 0.01;
 
 /// m: a GA re-plan ends when the cup face is this close to the approach point.
 pub const GA_TOLERANCE: f64 = 0.005;
@@ -117,8 +121,12 @@ impl SwingQuery<'_> {
         if !r.surface_collisions.is_empty() {
             why.push("a surface collision".to_string());
         }
-        if !r.obstacle_collisions.is_empty() {
-            why.push("an obstacle collision".to_string());
+        for (link, o) in &r.obstacle_collisions {
+            why.push(format!(
+                "{} touches {}",
+                self.model.links[*link].name,
+                self.env.obstacles()[*o].name
+            ));
         }
         if let Some(k) = r.clearance.filter(|k| k.distance < self.clearance) {
             why.push(format!("{:.1} mm from an obstacle", k.distance * 1e3));

@@ -32,7 +32,7 @@
 //!   the objective point; the spline is then checked at `check_dt` for validity, balance
 //!   and clearance; if it fails, the next-fittest individual is tried.
 
-use super::climb_replan::{Avoidance, SwingQuery};
+use super::climb_replan::{Avoidance, SwingQuery, GOAL_CLEARANCE};
 use super::compliance::{Compliance, ComplianceTick};
 use super::spline::CubicSpline;
 use super::{
@@ -1628,8 +1628,6 @@ impl TwoGrade {
         let plan = self.plan.clone().ok_or("no plan")?;
         let limb = &model.limbs[li];
         let start: [f64; 3] = limb.worm.map(|j| self.targets[j]);
-        let goal_row = &plan.spline.knots()[plan.approach_knot];
-        let goal = [goal_row[0], goal_row[1], goal_row[2]];
         let checker = Checker::new(model);
         let env = Environment::new(self.planes.clone(), self.known.clone());
         let mut q = plan.objective.q.clone();
@@ -1642,7 +1640,7 @@ impl TwoGrade {
             Avoidance::Rrt(r) => r.clearance,
             _ => 0.0,
         };
-        let query = SwingQuery {
+        let mut query = SwingQuery {
             model,
             checker: &checker,
             env: &env,
@@ -1650,11 +1648,30 @@ impl TwoGrade {
             q,
             limb: li,
             start,
-            goal,
+            goal: start,
             clearance,
             links: clearance_links(model, li),
         };
         let who = self.avoidance.planner_name();
+        // The goal: the first approach knot `GOAL_CLEARANCE` clear of every known
+        // obstacle (the objective's first one may be where the obstacle appeared), else
+        // the clearest of them; the rest of the approach follows as planned.
+        let knots_all = plan.spline.knots();
+        let candidates = plan.approach_knot
+            ..knots_all
+                .len()
+                .saturating_sub(1)
+                .max(plan.approach_knot + 1);
+        let as_q = |k: usize| [knots_all[k][0], knots_all[k][1], knots_all[k][2]];
+        let clear: Vec<(usize, f64)> = candidates
+            .map(|k| (k, query.obstacle_clearance(&as_q(k))))
+            .collect();
+        let chosen = clear
+            .iter()
+            .find(|(_, c)| *c >= GOAL_CLEARANCE)
+            .or_else(|| clear.iter().max_by(|a, b| a.1.total_cmp(&b.1)))
+            .map_or(plan.approach_knot, |(k, _)| *k);
+        query.goal = as_q(chosen);
         let t0 = std::time::Instant::now();
         let found = query.plan(&self.avoidance, &mut self.rng);
         cmd.plan_time = Some(t0.elapsed().as_secs_f64());
@@ -1674,11 +1691,7 @@ impl TwoGrade {
         }
         let mut knots: Vec<Vec<f64>> = r.path.iter().map(|c| c.to_vec()).collect();
         let approach_knot = knots.len() - 1;
-        knots.extend(
-            plan.spline.knots()[plan.approach_knot + 1..]
-                .iter()
-                .cloned(),
-        );
+        knots.extend(plan.spline.knots()[chosen + 1..].iter().cloned());
         let spline = CubicSpline::paced(&knots, p.exec_speed, 0.05);
         let mut qp = plan.objective.q.clone();
         let cup_path = knots
