@@ -16,7 +16,7 @@
 //!   GA's collision term does.
 
 use super::progressive_ga::{plan_phase_with, GaParams, ReachTask, VsParams};
-use super::rrt_connect::{edge_valid, path_length, rrt_connect, shortcut, RrtParams};
+use super::rrt_connect::{path_length, rrt_connect, shortcut, RrtParams};
 use super::{GenerationStat, Termination};
 use crate::kin;
 use crate::kin::check::{Checker, Environment};
@@ -263,11 +263,6 @@ impl SwingQuery<'_> {
             length,
             generations,
         })
-    }
-
-    /// Whether the straight joint-space edge between two waypoints is valid.
-    pub fn edge_ok(&self, a: &Q, b: &Q, resolution: f64) -> bool {
-        edge_valid(a, b, resolution, &|c: &Q| self.valid(c))
     }
 }
 

@@ -1614,8 +1614,9 @@ impl TwoGrade {
     }
 
     /// A baseline's answer to a threatening obstacle: the rest of the swing re-planned
-    /// from where the limb is commanded to the first approach knot, then the approach
-    /// knots as planned; the obstacles it was planned around count as handled.
+    /// from where the limb is commanded to the first approach knot that is clear of the
+    /// obstacle, then the approach knots after it as planned; the obstacles it was
+    /// planned around count as handled.
     fn replan(
         &mut self,
         model: &RobotModel,
