@@ -66,22 +66,31 @@ fn override_planner(sc: &mut Scenario, p: &str, scenario: &Path) -> Result<(), u
     Ok(())
 }
 
+/// Loads a scenario and its robot model, with `planner` in place of the scenario's own.
+/// Err: the exit code (the message is printed): 2 on bad input, 1 otherwise.
+fn load(path: &Path, planner: Option<&str>) -> Result<(Scenario, RobotModel), u8> {
+    let loaded =
+        Scenario::load(path).and_then(|sc| RobotModel::load(&sc.model_path).map(|m| (sc, m)));
+    let (mut sc, model) = loaded.map_err(|e| {
+        eprintln!("error: {e}");
+        if e.is_bad_input() {
+            EXIT_BAD_INPUT
+        } else {
+            1
+        }
+    })?;
+    if let Some(p) = planner {
+        override_planner(&mut sc, p, path)?;
+    }
+    Ok((sc, model))
+}
+
 /// `trilimb run`: returns 0 pass, 1 fail, 2 bad input.
 pub fn run(args: &RunArgs) -> u8 {
-    let loaded = Scenario::load(&args.scenario)
-        .and_then(|sc| RobotModel::load(&sc.model_path).map(|m| (sc, m)));
-    let (mut sc, model) = match loaded {
+    let (sc, model) = match load(&args.scenario, args.planner.as_deref()) {
         Ok(x) => x,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return if e.is_bad_input() { EXIT_BAD_INPUT } else { 1 };
-        }
+        Err(code) => return code,
     };
-    if let Some(p) = &args.planner {
-        if let Err(code) = override_planner(&mut sc, p, &args.scenario) {
-            return code;
-        }
-    }
     let seed_used = args.seed.unwrap_or(sc.seed);
     let mut recorder = None;
     if args.record {
@@ -357,14 +366,9 @@ fn describe_model(m: &RobotModel) -> String {
 /// `trilimb compare SCENARIO --planners a,b --seeds A..B [--json]`: 0 when it ran, 2 on bad
 /// input.
 pub fn compare(path: &Path, planners: &str, seeds: &str, json: bool) -> u8 {
-    let loaded =
-        Scenario::load(path).and_then(|sc| RobotModel::load(&sc.model_path).map(|m| (sc, m)));
-    let (sc, model) = match loaded {
+    let (sc, model) = match load(path, None) {
         Ok(x) => x,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return if e.is_bad_input() { EXIT_BAD_INPUT } else { 1 };
-        }
+        Err(code) => return code,
     };
     let planners: Vec<String> = planners
         .split(',')
@@ -481,20 +485,10 @@ pub struct SweepArgs {
 
 /// `trilimb sweep`: 0 when it ran (whatever the success rate), 2 on bad input.
 pub fn sweep(args: &SweepArgs) -> u8 {
-    let loaded = Scenario::load(&args.scenario)
-        .and_then(|sc| RobotModel::load(&sc.model_path).map(|m| (sc, m)));
-    let (mut sc, model) = match loaded {
+    let (sc, model) = match load(&args.scenario, args.planner.as_deref()) {
         Ok(x) => x,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return if e.is_bad_input() { EXIT_BAD_INPUT } else { 1 };
-        }
+        Err(code) => return code,
     };
-    if let Some(p) = &args.planner {
-        if let Err(code) = override_planner(&mut sc, p, &args.scenario) {
-            return code;
-        }
-    }
     let shard = match &args.shard {
         Some(s) => match crate::sweep::parse_shard(s) {
             Ok(x) => Some(x),

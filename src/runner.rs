@@ -99,16 +99,17 @@ fn environment(sim: &Sim, perceived: &[PerceivedObstacle]) -> Environment {
 
 /// The planner a scenario names.
 pub fn make_planner(model: &RobotModel, sc: &Scenario, seed: u64) -> Box<dyn Planner> {
+    let reach_task = |r: &crate::scenario::ReachSpec| ReachTask {
+        limb: model.limb_id(&r.limb).unwrap_or(0),
+        target: Vector3::from(r.target),
+        tolerance: r.tolerance,
+        balance_margin: r.balance_margin,
+        planes: Vec::new(),
+        support: None,
+    };
     match (sc.task.planner.as_str(), &sc.task.reach) {
         (name @ ("progressive_ga" | "vsga"), Some(r)) => {
-            let task = ReachTask {
-                limb: model.limb_id(&r.limb).unwrap_or(0),
-                target: Vector3::from(r.target),
-                tolerance: r.tolerance,
-                balance_margin: r.balance_margin,
-                planes: Vec::new(),
-                support: None,
-            };
+            let task = reach_task(r);
             let ga = sc.task.ga.unwrap_or_default();
             if name == "vsga" {
                 Box::new(ProgressiveGa::variable_structure(
@@ -123,14 +124,7 @@ pub fn make_planner(model: &RobotModel, sc: &Scenario, seed: u64) -> Box<dyn Pla
             }
         }
         ("rrt_connect", Some(r)) => {
-            let task = ReachTask {
-                limb: model.limb_id(&r.limb).unwrap_or(0),
-                target: Vector3::from(r.target),
-                tolerance: r.tolerance,
-                balance_margin: r.balance_margin,
-                planes: Vec::new(),
-                support: None,
-            };
+            let task = reach_task(r);
             Box::new(crate::plan::rrt_connect::RrtConnect::new(
                 model,
                 task,

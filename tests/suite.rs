@@ -132,20 +132,10 @@ fn sigint_during_a_suite_finishes_the_open_logs_as_interrupted() {
     for n in ["long_a", "long_b"] {
         stand(&worlds, n, 600.0, "");
     }
-    let child = Command::new(bin())
-        .current_dir(&d)
-        .args(["suite", "worlds", "--threads", "2"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(2000));
-    assert!(Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap()
-        .success());
-    let o = child.wait_with_output().unwrap();
+    let mut cmd = Command::new(bin());
+    cmd.current_dir(&d)
+        .args(["suite", "worlds", "--threads", "2"]);
+    let o = common::interrupt_after(&mut cmd, 2000);
     let stdout = String::from_utf8_lossy(&o.stdout);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{stdout}");

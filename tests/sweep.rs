@@ -208,29 +208,18 @@ fn the_bundled_reach_dynamic_sweep_keeps_the_success_rate_the_readme_claims() {
 fn sigint_during_a_sweep_finishes_the_open_logs_and_reports_what_completed() {
     let d = tmp("sigint");
     let sc = weak_stand(&d, 600.0);
-    let child = Command::new(bin())
-        .current_dir(&d)
-        .args([
-            "sweep",
-            sc.to_str().unwrap(),
-            "--runs",
-            "4",
-            "--threads",
-            "2",
-            "--record",
-            "all",
-        ])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(2000));
-    assert!(Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap()
-        .success());
-    let o = child.wait_with_output().unwrap();
+    let mut cmd = Command::new(bin());
+    cmd.current_dir(&d).args([
+        "sweep",
+        sc.to_str().unwrap(),
+        "--runs",
+        "4",
+        "--threads",
+        "2",
+        "--record",
+        "all",
+    ]);
+    let o = common::interrupt_after(&mut cmd, 2000);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{stderr}");
     assert!(

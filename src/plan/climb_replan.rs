@@ -98,16 +98,22 @@ impl SwingQuery<'_> {
     /// The shared validity: no joint limit, no collision of any kind, the links off the
     /// surfaces and `clearance` from every known obstacle.
     pub fn valid(&self, c: &Q) -> bool {
+        self.valid_within(c, self.clearance)
+    }
+
+    /// [`Self::valid`] with another obstacle clearance (m).
+    fn valid_within(&self, c: &Q, clearance: f64) -> bool {
         let q = self.joints(c);
         let poses = kin::forward(self.model, &self.base, &q);
         let r = self.checker.check_poses(&poses, &q, self.env);
         r.valid()
-            && r.clearance.is_none_or(|k| k.distance >= self.clearance)
+            && r.clearance.is_none_or(|k| k.distance >= clearance)
             && self.checker.surface_gap(&poses, &self.links, self.env) >= 0.0
     }
 
-    /// What makes `c` invalid, in words (empty when it is valid).
-    pub fn why_invalid(&self, c: &Q) -> String {
+    /// What makes `c` invalid at obstacle clearance `clearance`, in words (empty when it
+    /// is valid).
+    pub fn why_invalid(&self, c: &Q, clearance: f64) -> String {
         let q = self.joints(c);
         let poses = kin::forward(self.model, &self.base, &q);
         let r = self.checker.check_poses(&poses, &q, self.env);
@@ -128,7 +134,7 @@ impl SwingQuery<'_> {
                 self.env.obstacles()[*o].name
             ));
         }
-        if let Some(k) = r.clearance.filter(|k| k.distance < self.clearance) {
+        if let Some(k) = r.clearance.filter(|k| k.distance < clearance) {
             why.push(format!("{:.1} mm from an obstacle", k.distance * 1e3));
         }
         let gap = self.checker.surface_gap(&poses, &self.links, self.env);
@@ -162,20 +168,14 @@ impl SwingQuery<'_> {
             .obstacle_clearance(&self.start)
             .min(self.obstacle_clearance(&self.goal));
         let clearance = self.clearance.min(ends - 1e-4).max(0.0);
-        let query = SwingQuery {
-            clearance,
-            links: self.links.clone(),
-            q: self.q.clone(),
-            ..*self
-        };
-        let valid = |c: &Q| query.valid(c);
+        let valid = |c: &Q| self.valid_within(c, clearance);
         if !valid(&self.start) {
             return Err("the limb is colliding where it is".into());
         }
         if !valid(&self.goal) {
             return Err(format!(
                 "the approach configuration is not valid ({})",
-                query.why_invalid(&self.goal)
+                self.why_invalid(&self.goal, clearance)
             ));
         }
         let limb = &self.model.limbs[self.limb];

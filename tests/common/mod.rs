@@ -46,3 +46,20 @@ pub fn run_seeds(
     });
     out.into_iter().map(|r| r.expect("ran")).collect()
 }
+
+/// Starts `cmd` with its output captured, sends it SIGINT after `ms` milliseconds and
+/// waits for it.
+pub fn interrupt_after(cmd: &mut std::process::Command, ms: u64) -> std::process::Output {
+    let child = cmd
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(ms));
+    assert!(std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success());
+    child.wait_with_output().unwrap()
+}
