@@ -341,7 +341,7 @@ fn describe_model(m: &RobotModel) -> String {
         a.stiffness, a.brake_stiffness
     );
     let c = m.cup;
-    let _ = writeln!(s, "cups: radius {} m, pull-off {} N, shear {} N, peel {} N·m; attach within {} m, {} deg, {} m/s, after {} s", m.cup_geom.radius, c.pull_off, c.shear, c.peel, c.attach_distance, c.attach_max_tilt_deg, c.attach_max_speed, c.vacuum_delay);
+    let _ = writeln!(s, "cups: radius {} m, pull-off {} N, shear {} N, peel {} N·m over {} s; attach within {} m, {} deg, {} m/s, after {} s", m.cup_geom.radius, c.pull_off, c.shear, c.peel, c.load_window, c.attach_distance, c.attach_max_tilt_deg, c.attach_max_speed, c.vacuum_delay);
     for l in &m.limbs {
         let _ = writeln!(
             s,

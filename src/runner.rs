@@ -302,6 +302,10 @@ pub fn run_observed(
                         anchor: c.attached_at,
                         anchor_ankle: c.ankle_at,
                         normal,
+                        waiting: match c.state {
+                            CupState::Armed => sim.attach_check(model, li).err(),
+                            _ => None,
+                        },
                     }
                 })
                 .collect();

@@ -352,3 +352,26 @@ fn a_climb_is_deterministic_per_seed() {
     assert_eq!(rs[0].trajectory, rs[1].trajectory);
     assert_eq!(phases(&rs[0]), phases(&rs[1]));
 }
+
+#[test]
+fn climb_wall_two_cups_puts_cups_a_and_b_on_the_wall_for_every_seed_of_the_set() {
+    let (m, sc) = load("climb_wall_two_cups");
+    let rs = run_seeds(&m, &sc, &SEEDS);
+    assert!(failures(&rs).is_empty(), "{:?}", failures(&rs));
+    for r in &rs {
+        // Limb b moved while the robot hung on one wall cup (a) and one floor cup (c).
+        let at = |want: &dyn Fn(&EventKind) -> bool| r.events.iter().position(|e| want(&e.kind));
+        let a_on_wall = at(
+            &|k| matches!(k, EventKind::CupAttached { limb, surface } if limb == "a" && surface == "wall"),
+        );
+        let b_released = at(&|k| matches!(k, EventKind::CupReleased { limb } if limb == "b"));
+        let b_on_wall = at(
+            &|k| matches!(k, EventKind::CupAttached { limb, surface } if limb == "b" && surface == "wall"),
+        );
+        assert!(
+            matches!((a_on_wall, b_released, b_on_wall), (Some(x), Some(y), Some(z)) if x < y && y < z),
+            "seed {}: a on the wall {a_on_wall:?}, b released {b_released:?}, b on the wall {b_on_wall:?}",
+            r.seed
+        );
+    }
+}

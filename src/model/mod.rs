@@ -267,6 +267,7 @@ fn build(
         ("cup.pull_off", side.cup.pull_off),
         ("cup.shear", side.cup.shear),
         ("cup.peel", side.cup.peel),
+        ("cup.load_window", side.cup.load_window),
         ("cup.friction", side.cup.friction),
     ] {
         finite_pos(sp, k, v)?;

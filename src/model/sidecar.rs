@@ -75,6 +75,10 @@ pub struct CupParams {
     pub shear: f64,
     /// N·m
     pub peel: f64,
+    /// s: the holding limits are judged against the mean of the joint's force and moment
+    /// over this much simulated time, not a single solver substep's impulse (README,
+    /// "Physics", cup loads).
+    pub load_window: f64,
     pub friction: f64,
 }
 

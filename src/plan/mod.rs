@@ -25,6 +25,8 @@ pub struct CupView {
     pub anchor_ankle: Option<Vector3<f64>>,
     /// Outward normal of the surface it holds on, if attached.
     pub normal: Option<Vector3<f64>>,
+    /// Armed but not gripping: which attach condition fails now.
+    pub waiting: Option<String>,
 }
 
 impl CupView {

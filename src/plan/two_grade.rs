@@ -21,7 +21,8 @@
 //!   crossover and mutation of its members (Step 5), seeds the final GA, which runs until
 //!   generation `generations` (100) overall; its elite is the objective (Step 6).
 //! - f1 ∈ {0, 1}: invalid (stance IK fails, a joint limit, a link inside a surface or an
-//!   obstacle, self-collision, a stance ankle bent past `ankle_max_deg`); f2: the collision
+//!   obstacle, self-collision, a stance ankle bent past `ankle_max_deg`, the knee less than
+//!   `min_knee_deg` from straight with the cup on the target); f2: the collision
 //!   amount, how far the body and the moving limb come inside `clearance` of a known
 //!   obstacle or a steel surface (m); f3: the distance from the cup face to the objective
 //!   point (m) plus `w_tilt` × the angle between the cup's axis and the wall normal (rad).
@@ -92,6 +93,11 @@ pub struct TwoGradeParams {
     pub body_angle_deg: f64,
     /// deg a stance ankle may bend (its joints stop at 30°).
     pub ankle_max_deg: f64,
+    /// deg: with the cup on the target the knee must be bent at least this much; a leg
+    /// near straight cannot press the cup on (seen in `climb_wall_two_cups`: a cup that met
+    /// the wall 5.7° tilted with the knee 1.3° from straight and never gripped). 0 = off
+    /// (the default: 10 made `climb_wall` seed 4 meet the wall tilted 5.1°).
+    pub min_knee_deg: f64,
     /// m the body and the moving limb keep from surfaces and known obstacles (f2).
     pub clearance: f64,
     /// N·m of peel moment each of the two holding cups may carry while a limb is free.
@@ -163,6 +169,7 @@ impl Default for TwoGradeParams {
             body_z_range: 0.03,
             body_angle_deg: 8.0,
             ankle_max_deg: 25.0,
+            min_knee_deg: 0.0,
             clearance: 0.02,
             peel_budget: 1.2,
             gravity: 9.81,
@@ -484,6 +491,14 @@ impl MoveProblem<'_> {
             let ps = kin::forward(self.model, base, &qs);
             let axis = kin::cup_face(self.model, &ps, limb.cup_link).1;
             o.tilt = o.tilt.max(axis.dot(&-self.normal).clamp(-1.0, 1.0).acos());
+            if -s[2] < p.min_knee_deg.to_radians() {
+                o.valid = false;
+                o.reason = Some(format!(
+                    "the knee is {:.1} deg from straight with the cup on the target (at least {} deg)",
+                    -s[2].to_degrees(),
+                    p.min_knee_deg
+                ));
+            }
         }
         let report = self.checker.check_poses(&poses, &q, self.env);
         if !report.valid() {
@@ -780,13 +795,17 @@ impl MoveProblem<'_> {
         let mut r = [q[w[0]], q[w[1]], q[w[2]]];
         for (i, (what, pt)) in pts.iter().enumerate() {
             let local = base.inverse_transform_point(&Point3::from(*pt)).coords;
-            let s = if i == 0 {
-                // Where the limb is now.
+            // The first knot is where the weight shift leaves the limb (its cup still on
+            // the floor, the body at `base`), not where it stood before the shift: starting
+            // from there made the servos jump to the spline at their speed limit as the
+            // swing began, and that jerk peeled the holding cups.
+            let seed = if i == 0 {
                 [self.q[w[0]], self.q[w[1]], self.q[w[2]]]
             } else {
-                kin::leg_ik(self.model, self.limb, &local, &r)
-                    .map_err(|e| format!("the {what} point is out of reach: {e:?}"))?
+                r
             };
+            let s = kin::leg_ik(self.model, self.limb, &local, &seed)
+                .map_err(|e| format!("the {what} point is out of reach: {e:?}"))?;
             r = s;
             out.push(s.to_vec());
         }
@@ -1467,8 +1486,10 @@ impl TwoGrade {
                         );
                     } else if obs.time - start > p.attach_timeout {
                         return Err(format!(
-                            "cup {} did not grip within {} s",
-                            model.limbs[l].name, p.attach_timeout
+                            "cup {} did not grip within {} s ({})",
+                            model.limbs[l].name,
+                            p.attach_timeout,
+                            obs.cups[l].waiting.as_deref().unwrap_or("vacuum building")
                         ));
                     }
                     return Ok(());

@@ -34,8 +34,10 @@ pub struct CupMessage {
     /// free, armed, attaching, attached, lost
     pub state: String,
     pub surface: Option<String>,
-    /// N
+    /// N pulling the cup off (its holding limit is `pull_limit`).
     pub pull: f64,
+    /// N pressing the cup onto the surface.
+    pub press: f64,
     /// N
     pub shear: f64,
     /// N·m

@@ -584,6 +584,7 @@ impl RunObserver for Recorder {
                         _ => None,
                     },
                     pull: q7(c.load.pull),
+                    press: q7(c.load.press),
                     shear: q7(c.load.shear),
                     peel: q7(c.load.peel),
                     pull_limit: p.pull_off,
@@ -592,7 +593,11 @@ impl RunObserver for Recorder {
                 })
                 .collect(),
         };
-        if cups.cups.iter().all(|c| finite(&[c.pull, c.shear, c.peel])) {
+        if cups
+            .cups
+            .iter()
+            .all(|c| finite(&[c.pull, c.press, c.shear, c.peel]))
+        {
             self.write(ch.2, t, &cups);
         }
         let clearance = match sim.clearance(model) {

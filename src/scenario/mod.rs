@@ -886,6 +886,7 @@ impl Validator<'_> {
                 ("body_z_range", g.body_z_range),
                 ("body_angle_deg", g.body_angle_deg),
                 ("ankle_max_deg", g.ankle_max_deg),
+                ("min_knee_deg", g.min_knee_deg),
                 ("clearance", g.clearance),
                 ("lift", g.lift),
                 ("approach", g.approach),

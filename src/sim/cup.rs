@@ -97,6 +97,9 @@ impl LoadKind {
 pub struct CupLoad {
     /// N pulling the cup off the surface (0 when pressed on).
     pub pull: f64,
+    /// N pressing the cup onto the surface (0 when pulled): not a holding limit, but the
+    /// load the stance puts through the cup.
+    pub press: f64,
     /// N in the surface plane.
     pub shear: f64,
     /// N·m about axes in the surface plane.
@@ -111,6 +114,7 @@ impl CupLoad {
     pub fn from_frame1(f: &Vector3<f64>, m: &Vector3<f64>) -> CupLoad {
         CupLoad {
             pull: (-f.x).max(0.0),
+            press: f.x.max(0.0),
             shear: (f.y * f.y + f.z * f.z).sqrt(),
             peel: (m.y * m.y + m.z * m.z).sqrt(),
         }
@@ -119,6 +123,7 @@ impl CupLoad {
     pub fn max(&self, o: &CupLoad) -> CupLoad {
         CupLoad {
             pull: self.pull.max(o.pull),
+            press: self.press.max(o.press),
             shear: self.shear.max(o.shear),
             peel: self.peel.max(o.peel),
         }
@@ -143,7 +148,7 @@ impl CupLoad {
 pub struct Cup {
     pub limb: String,
     pub state: CupState,
-    /// Load of the last step.
+    /// Load over the last `CupParams::load_window` (the mean joint force and moment).
     pub load: CupLoad,
     /// Largest load seen while held.
     pub peak: CupLoad,
@@ -153,6 +158,9 @@ pub struct Cup {
     pub ankle_at: Option<Vector3<f64>>,
     /// The load that broke it, if it was lost.
     pub lost: Option<(LoadKind, f64)>,
+    /// The joint's force and moment (frame 1) of the last steps, newest last: `load` is
+    /// read off their mean (`CupParams::load_window`).
+    window: std::collections::VecDeque<(Vector3<f64>, Vector3<f64>)>,
 }
 
 impl Cup {
@@ -165,6 +173,60 @@ impl Cup {
             attached_at: None,
             ankle_at: None,
             lost: None,
+            window: std::collections::VecDeque::new(),
         }
+    }
+
+    /// Takes this step's joint force and moment (frame 1) and returns the load over the
+    /// last `steps` steps: the mean force and moment, so a one-substep solver transient
+    /// counts for what it lasts.
+    pub fn push_load(&mut self, f: Vector3<f64>, m: Vector3<f64>, steps: usize) -> CupLoad {
+        self.window.push_back((f, m));
+        while self.window.len() > steps.max(1) {
+            self.window.pop_front();
+        }
+        let n = self.window.len() as f64;
+        let (sf, sm) = self
+            .window
+            .iter()
+            .fold((Vector3::zeros(), Vector3::zeros()), |(a, b), (f, m)| {
+                (a + f, b + m)
+            });
+        CupLoad::from_frame1(&(sf / n), &(sm / n))
+    }
+
+    /// Forgets the load history (the cup is not held).
+    pub fn clear_load(&mut self) {
+        self.window.clear();
+        self.load = CupLoad::default();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_load_is_the_mean_over_the_window() {
+        let mut cup = Cup::new("a");
+        let quiet = Vector3::new(0.0, 0.0, 1.0);
+        let spike = Vector3::new(0.0, 0.0, 11.0);
+        // Four quiet steps and one spike of 11 N·m peel: 3 N·m over five steps.
+        for _ in 0..4 {
+            cup.push_load(Vector3::zeros(), quiet, 5);
+        }
+        let l = cup.push_load(Vector3::zeros(), spike, 5);
+        assert!((l.peel - 3.0).abs() < 1e-12, "{l:?}");
+        // The oldest step leaves the window: four quiet ones and the spike stay.
+        let l = cup.push_load(Vector3::zeros(), quiet, 5);
+        assert!((l.peel - 3.0).abs() < 1e-12, "{l:?}");
+        // Force components are averaged before the split into pull and press.
+        let mut cup = Cup::new("b");
+        cup.push_load(Vector3::new(-10.0, 0.0, 0.0), Vector3::zeros(), 2);
+        let l = cup.push_load(Vector3::new(4.0, 0.0, 0.0), Vector3::zeros(), 2);
+        assert_eq!((l.pull, l.press), (3.0, 0.0));
+        cup.clear_load();
+        let l = cup.push_load(Vector3::new(4.0, 0.0, 0.0), Vector3::zeros(), 2);
+        assert_eq!((l.pull, l.press), (0.0, 4.0));
     }
 }

@@ -1025,10 +1025,11 @@ impl Sim {
     fn check_cup_loads(&mut self, model: &RobotModel) {
         // The joint impulse is that of the last substep.
         let substep = self.dt / self.world.integration_parameters.num_solver_iterations as f64;
+        let steps = (model.cup.load_window / self.dt).round().max(1.0) as usize;
         let mut lost = Vec::new();
         for (li, cup) in self.cups.iter_mut().enumerate() {
             let CupState::Attached { joint, .. } = cup.state else {
-                cup.load = CupLoad::default();
+                cup.clear_load();
                 continue;
             };
             let Some(j) = self.world.impulse_joints.get(joint) else {
@@ -1041,7 +1042,7 @@ impl Sim {
             // `tests/physics.rs::cup_reads_an_applied_moment`.
             let m = Vector3::new(imp[3] as f64, imp[4] as f64, imp[5] as f64) / substep
                 * ANGULAR_IMPULSE_TO_MOMENT;
-            let load = CupLoad::from_frame1(&f, &m);
+            let load = cup.push_load(f, m, steps);
             cup.load = load;
             cup.peak = cup.peak.max(&load);
             if let Some((kind, value, limit)) = load.exceeded(&model.cup) {
