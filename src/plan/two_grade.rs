@@ -1585,20 +1585,34 @@ impl TwoGrade {
                 if here >= p.resume_clearance && self.grade2.ticks % 5 == 0 {
                     // Phase 3: the first grade takes over with a spline from where the limb
                     // is commanded through the knots still ahead, the compliance's bend
-                    // fading out by the approach knot; only if that spline is clear.
-                    let spline = self.resume_spline(&plan, s);
-                    let clear = self.path_clearance(model, &spline, 0.0, &active);
-                    if std::env::var("TG_DEBUG").is_ok() {
-                        eprintln!("t {:.2} s {s:.2}/{approach_at:.2} here {here:.3} clear {clear:.3} offset {:?} T {:?}", obs.time, self.grade2.offset, cmd.compliance.as_ref().map(|c| c.torque));
+                    // fading out by the approach knot, or by a later one on the wall
+                    // normal (20, then 10 mm out) when the obstacle sits by the first;
+                    // only if that spline is clear.
+                    let times = plan.spline.times();
+                    let mut found = None;
+                    let last = times.len().saturating_sub(1);
+                    for (until, &at) in times.iter().enumerate().take(last).skip(plan.approach_knot)
+                    {
+                        let spline = self.resume_spline(&plan, s, at);
+                        let clear = self.path_clearance(model, &spline, 0.0, &active);
+                        if std::env::var("TG_DEBUG").is_ok() {
+                            eprintln!("t {:.2} s {s:.2}/{approach_at:.2} until {until} here {here:.3} clear {clear:.3} offset {:?} T {:?}", obs.time, self.grade2.offset, cmd.compliance.as_ref().map(|c| c.torque));
+                        }
+                        // A later knot skips part of the approach: it must leave the
+                        // baselines' goal clearance, not just the hand-back's.
+                        let need = if until == plan.approach_knot {
+                            p.resume_path_clearance
+                        } else {
+                            p.resume_path_clearance.max(GOAL_CLEARANCE)
+                        };
+                        if clear >= need {
+                            found = Some((spline, clear, at));
+                            break;
+                        }
                     }
-                    if clear >= p.resume_path_clearance {
+                    if let Some((spline, clear, at)) = found {
                         let mut np = plan.clone();
-                        let after = plan
-                            .spline
-                            .times()
-                            .iter()
-                            .filter(|&&t| t > approach_at + 1e-9)
-                            .count();
+                        let after = times.iter().filter(|&&t| t > at.max(s) + 1e-9).count();
                         np.approach_knot = spline.times().len() - 1 - after;
                         np.spline = spline;
                         self.plan = Some(np);
@@ -1752,14 +1766,14 @@ impl TwoGrade {
     }
 
     /// The phase-3 spline: the rest of the planned spline with the compliance's bend added
-    /// and fading out smoothly by the approach knot (sampled at `resume_knots` points, then
-    /// the approach knots unchanged), starting from where the limb is commanded now.
-    fn resume_spline(&self, plan: &MovePlan, s: f64) -> CubicSpline {
+    /// and fading out smoothly by spline time `until` (an approach knot's; sampled at
+    /// `resume_knots` points, then the knots after it unchanged), starting from where the
+    /// limb is commanded now.
+    fn resume_spline(&self, plan: &MovePlan, s: f64, until: f64) -> CubicSpline {
         let p = self.params;
         let times = plan.spline.times();
-        let approach_at = times[plan.approach_knot.min(times.len() - 1)];
         let mut knots = Vec::new();
-        let end = approach_at.max(s);
+        let end = until.max(s);
         let n = p.resume_knots.max(1);
         for i in 0..=n {
             let u = i as f64 / n as f64;
