@@ -1,8 +1,8 @@
 //! Kinematic feasibility of a two-move climb: runs the first grade of move 1 from the start
 //! pose, puts cup 1 on its target with that objective, then runs the first grade of move 2
 //! (limb b) from there, and prints both objectives' tilt, balance excess and yaw. Used to
-//! lay out `worlds/wip/climb_wall_two_cups.toml` (README, "Method B"):
-//! `cargo run --release --example two_moves -- worlds/wip/climb_wall_two_cups.toml`.
+//! lay out `worlds/climb_wall_two_cups.toml` (README, "Method B"):
+//! `cargo run --release --example two_moves -- worlds/climb_wall_two_cups.toml`.
 //! Environment overrides for a grid search: YAW0 (start yaw, deg), HIPB, HIPC (stance hip
 //! yaw of legs b and c, deg), BX, BY (start body position, m), AY, TBY (the y of the two
 //! wall targets, m).
