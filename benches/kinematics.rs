@@ -8,7 +8,6 @@ use std::path::Path;
 use trilimb::kin::check::{obstacle_shape, Checker, Environment, KnownObstacle};
 use trilimb::model::{RobotModel, ShapeKind};
 use trilimb::scenario::Scenario;
-use trilimb::sim::Sim;
 
 fn env(n: usize) -> Environment {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
@@ -45,7 +44,7 @@ fn fk_and_clearance(c: &mut Criterion) {
     let sc = Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/stand.toml"))
         .expect("stand.toml");
     let model = RobotModel::load(&sc.model_path).expect("model");
-    let (base, q) = Sim::start_pose(&model, &sc);
+    let (base, q) = trilimb::kin::start_pose(&model, &sc.robot);
     let checker = Checker::new(&model);
     let mut g = c.benchmark_group("fk_and_check");
     for n in [10, 1000] {
@@ -67,7 +66,7 @@ fn ga_phase(c: &mut Criterion) {
     let sc = Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/stand.toml"))
         .expect("stand.toml");
     let model = RobotModel::load(&sc.model_path).expect("model");
-    let (base, q) = Sim::start_pose(&model, &sc);
+    let (base, q) = trilimb::kin::start_pose(&model, &sc.robot);
     let task = ReachTask {
         limb: 0,
         target: Vector3::new(0.17, 0.03, 0.12),

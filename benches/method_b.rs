@@ -18,10 +18,10 @@ fn bench(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let sc = Scenario::load(&root.join("worlds/climb_wall.toml")).unwrap();
     let model = RobotModel::load(&sc.model_path).unwrap();
-    let (base, q) = Sim::start_pose(&model, &sc);
+    let (base, q) = trilimb::kin::start_pose(&model, &sc.robot);
     let sim = Sim::new(&model, &sc);
     let env = Environment::new(
-        sim.surfaces.iter().map(|s| (s.normal, s.point)).collect(),
+        sim.surfaces().iter().map(|s| (s.normal, s.point)).collect(),
         vec![],
     );
     let checker = Checker::new(&model);

@@ -6,7 +6,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use std::path::Path;
 use trilimb::model::RobotModel;
 use trilimb::record::Recorder;
-use trilimb::runner::{run, run_observed, RunOptions};
+use trilimb::run::{run, run_observed, RunOptions};
 use trilimb::scenario::{Articulation, Scenario};
 use trilimb::sim::Sim;
 

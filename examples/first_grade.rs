@@ -17,9 +17,9 @@ fn main() {
         .expect("usage: first_grade SCENARIO");
     let sc = Scenario::load(std::path::Path::new(&path)).expect("scenario");
     let model = RobotModel::load(&sc.model_path).expect("model");
-    let (base, q) = Sim::start_pose(&model, &sc);
+    let (base, q) = trilimb::kin::start_pose(&model, &sc.robot);
     let sim = Sim::new(&model, &sc);
-    let planes = sim.surfaces.iter().map(|s| (s.normal, s.point)).collect();
+    let planes = sim.surfaces().iter().map(|s| (s.normal, s.point)).collect();
     let env = Environment::new(planes, vec![]);
     let checker = Checker::new(&model);
     let mv = &sc.task.climb.as_ref().expect("a climb scenario").moves[0];
@@ -46,7 +46,7 @@ fn main() {
         println!(
             "fitness {:.3} valid {} distance {:.1} mm tilt {:.1} deg collision {:.1} mm balance {:.2} body offset ({:.3}, {:.3}, {:.3}) {}",
             o.fitness,
-            o.valid,
+            o.valid(),
             o.distance * 1e3,
             o.tilt.to_degrees(),
             o.collision * 1e3,
@@ -54,7 +54,7 @@ fn main() {
             d.x,
             d.y,
             d.z,
-            o.reason.clone().unwrap_or_default()
+            o.invalid.first().map(|r| r.to_string()).unwrap_or_default()
         );
         match mp.plan(&p, o) {
             Ok(pl) => {

@@ -65,9 +65,9 @@ fn main() {
         tb.y = v;
     }
     let model = RobotModel::load(&sc.model_path).expect("model");
-    let (base, q) = Sim::start_pose(&model, &sc);
+    let (base, q) = trilimb::kin::start_pose(&model, &sc.robot);
     let sim = Sim::new(&model, &sc);
-    let planes = sim.surfaces.iter().map(|s| (s.normal, s.point)).collect();
+    let planes = sim.surfaces().iter().map(|s| (s.normal, s.point)).collect();
     let env = Environment::new(planes, vec![]);
     let checker = Checker::new(&model);
     let p = sc.task.two_grade.unwrap_or_default();
@@ -82,7 +82,7 @@ fn main() {
             o.tilt.to_degrees(),
             o.balance,
             o.distance * 1e3,
-            o.reason
+            o.invalid.first().map(|r| r.to_string())
         );
         return;
     };
@@ -127,7 +127,7 @@ fn main() {
         o.balance,
         o.distance * 1e3,
         y2.to_degrees(),
-        o.reason,
+        o.invalid.first().map(|r| r.to_string()),
         ok.map_or_else(
             || mp2.plan(&p, o).err().unwrap_or_default(),
             |_| String::new()

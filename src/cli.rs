@@ -2,7 +2,7 @@
 
 use crate::model::RobotModel;
 use crate::record::{inspect::inspect as inspect_log, Recorder};
-use crate::runner::{run_observed, NoObserver, RunObserver, RunOptions};
+use crate::run::{run_observed, NoObserver, RunObserver, RunOptions};
 use crate::scenario::Scenario;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -121,6 +121,7 @@ pub fn run(args: &RunArgs) -> u8 {
         progress: args.progress,
         stop: Some(stop_flag()),
         max_wall: Some(args.max_wall),
+        ..RunOptions::default()
     };
     let observer: &mut dyn RunObserver = match recorder.as_mut() {
         Some(r) => r,

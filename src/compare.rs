@@ -1,7 +1,7 @@
 //! `trilimb compare`: one scenario under several planners and seeds, side by side.
 
 use crate::model::RobotModel;
-use crate::runner::{run, RunOptions};
+use crate::run::{run, RunOptions};
 use crate::scenario::Scenario;
 use serde::Serialize;
 

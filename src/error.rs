@@ -92,3 +92,22 @@ pub fn read_text(path: &Path, max_bytes: u64) -> Result<String> {
         .into()
     })
 }
+
+/// A TOML parse error of `path` as bad input, at the line toml's span names.
+pub fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> Error {
+    let line = e.span().map(|s| line_of(text, s.start));
+    let loc = match line {
+        Some(l) => format!("line {l}"),
+        None => String::new(),
+    };
+    BadInput::new(path, loc, e.message().trim().to_string()).into()
+}
+
+/// The 1-based line of byte offset `byte` in `text`.
+pub fn line_of(text: &str, byte: usize) -> usize {
+    text[..byte.min(text.len())]
+        .bytes()
+        .filter(|b| *b == b'\n')
+        .count()
+        + 1
+}

@@ -8,13 +8,15 @@
 pub mod cli;
 pub mod compare;
 pub mod error;
+pub mod exec;
 pub mod kin;
 pub mod model;
 pub mod plan;
 pub mod record;
-pub mod runner;
+pub mod run;
 pub mod scenario;
 pub mod sim;
 pub mod suite;
 pub mod sweep;
 pub mod verdict;
+pub mod world;

@@ -5,7 +5,7 @@
 use crate::cli::default_log_path;
 use crate::model::RobotModel;
 use crate::record::Recorder;
-use crate::runner::{run_observed, NoObserver, RunObserver, RunOptions};
+use crate::run::{run_observed, NoObserver, RunObserver, RunOptions};
 use crate::scenario::Scenario;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
@@ -110,6 +110,7 @@ pub fn run_case(file: &Path, opts: &SuiteOptions) -> SuiteCase {
         progress: false,
         stop: Some(opts.stop.clone()),
         max_wall: Some(opts.max_wall),
+        ..RunOptions::default()
     };
     let observer: &mut dyn RunObserver = match recorder.as_mut() {
         Some(r) => r,

@@ -12,6 +12,8 @@ pub enum Status {
     PhysicsDiverged,
     Interrupted,
     Timeout,
+    /// The planner found the task infeasible before the robot moved.
+    Infeasible,
 }
 
 impl Status {
@@ -23,6 +25,7 @@ impl Status {
             Status::PhysicsDiverged => "physics_diverged",
             Status::Interrupted => "interrupted",
             Status::Timeout => "timeout",
+            Status::Infeasible => "infeasible",
         }
     }
 
@@ -33,6 +36,7 @@ impl Status {
             Status::PhysicsDiverged => "FAIL (physics_diverged)",
             Status::Interrupted => "INTERRUPTED",
             Status::Timeout => "FAIL (timeout)",
+            Status::Infeasible => "FAIL (infeasible)",
         }
     }
 }
@@ -91,6 +95,8 @@ pub struct Metrics {
     /// s: when the planner first reported the task done (time to goal).
     pub task_time: Option<f64>,
     pub task_failure: Option<String>,
+    /// The planner found the task infeasible before the robot moved.
+    pub infeasible: bool,
     /// Largest |actual − scheduled| spawn or despawn time, s; and how many were missed.
     pub schedule_error: f64,
     pub schedule_missed: usize,
@@ -180,7 +186,7 @@ pub fn judge(
             format!("cups {} never lost", held.join(", ")),
         );
     }
-    if c.no_cup_lost == Some(true) {
+    if c.no_cup_lost.is_some() {
         push(
             "no_cup_lost",
             m.cups_lost.is_empty(),
@@ -188,7 +194,7 @@ pub fn judge(
             "no cup lost".into(),
         );
     }
-    if c.expect_cup_lost == Some(true) {
+    if c.expect_cup_lost.is_some() {
         push(
             "expect_cup_lost",
             !m.cups_lost.is_empty(),
@@ -217,7 +223,7 @@ pub fn judge(
             );
         }
     }
-    if c.task_complete == Some(true) {
+    if c.task_complete.is_some() {
         let measured = match (&m.task_failure, m.task_complete) {
             (Some(f), _) => format!("failed: {f}"),
             (None, true) => "complete".into(),
@@ -230,7 +236,7 @@ pub fn judge(
             "every step done".into(),
         );
     }
-    if c.obstacles_on_schedule == Some(true) {
+    if c.obstacles_on_schedule.is_some() {
         push(
             "obstacles_on_schedule",
             m.schedule_missed == 0 && m.schedule_error <= dt * 1.0001,
@@ -249,7 +255,7 @@ pub fn judge(
             format!("<= {:.1} mm", r.tolerance * 1e3),
         );
     }
-    if c.no_joint_limit == Some(true) {
+    if c.no_joint_limit.is_some() {
         let ok = m.limit_excess <= 0.1f64.to_radians();
         push(
             "no_joint_limit",
@@ -307,7 +313,7 @@ pub fn judge(
             format!("on the {} within {:.1} mm", a.surface, a.tolerance * 1e3),
         );
     }
-    if c.no_collision == Some(true) {
+    if c.no_collision.is_some() {
         let measured = if m.min_clearance.is_finite() {
             format!(
                 "smallest clearance {:.1} mm ({})",
@@ -324,7 +330,7 @@ pub fn judge(
             "clearance > 0".into(),
         );
     }
-    if c.no_stall == Some(true) {
+    if c.no_stall.is_some() {
         push(
             "no_stall",
             m.stalls.is_empty(),

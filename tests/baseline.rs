@@ -5,8 +5,9 @@ mod common;
 
 use std::path::PathBuf;
 use trilimb::model::RobotModel;
+use trilimb::plan::PlanEvent;
+use trilimb::run::EventKind;
 use trilimb::scenario::Scenario;
-use trilimb::sim::EventKind;
 
 fn load(name: &str) -> (RobotModel, Scenario) {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("worlds/{name}.toml"));
@@ -16,15 +17,15 @@ fn load(name: &str) -> (RobotModel, Scenario) {
     (m, sc)
 }
 
-fn runs(name: &str, seeds: &[u64]) -> Vec<trilimb::runner::RunResult> {
+fn runs(name: &str, seeds: &[u64]) -> Vec<trilimb::run::RunResult> {
     let (m, sc) = load(name);
     common::run_seeds(&m, &sc, seeds)
 }
 
-fn path_phases(r: &trilimb::runner::RunResult) -> usize {
+fn path_phases(r: &trilimb::run::RunResult) -> usize {
     r.events
         .iter()
-        .filter(|e| matches!(&e.kind, EventKind::Phase { label } if label.starts_with("RRT-Connect: path")))
+        .filter(|e| matches!(&e.kind, EventKind::Plan(PlanEvent::PathFound { .. })))
         .count()
 }
 

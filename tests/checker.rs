@@ -9,13 +9,12 @@ use trilimb::kin::check::{Checker, Environment, KnownObstacle};
 use trilimb::kin::{self};
 use trilimb::model::{RobotModel, ShapeKind};
 use trilimb::scenario::Scenario;
-use trilimb::sim::Sim;
 
 fn setup() -> (RobotModel, Isometry3<f64>, Vec<f64>) {
     let sc =
         Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/stand.toml")).unwrap();
     let m = RobotModel::load(&sc.model_path).unwrap();
-    let (base, q) = Sim::start_pose(&m, &sc);
+    let (base, q) = trilimb::kin::start_pose(&m, &sc.robot);
     (m, base, q)
 }
 
@@ -78,13 +77,13 @@ fn clearance_to_a_box_equals_parry_distance_over_every_link_shape() {
     let mut best = f64::MAX;
     for (li, l) in m.links.iter().enumerate() {
         for s in &l.collision {
-            let p = trilimb::sim::convert::pose_to_glam(
-                &(poses[li] * s.origin * trilimb::sim::shape_frame(&s.kind)),
+            let p = trilimb::kin::convert::pose_to_glam(
+                &(poses[li] * s.origin * trilimb::kin::shape::shape_frame(&s.kind)),
             );
             let d = parry3d::query::distance(
                 &p,
-                trilimb::sim::shape_of(&s.kind).as_ref(),
-                &trilimb::sim::convert::pose_to_glam(&pose),
+                trilimb::kin::shape::shape_of(&s.kind).as_ref(),
+                &trilimb::kin::convert::pose_to_glam(&pose),
                 shape.as_ref(),
             )
             .unwrap()

@@ -6,9 +6,10 @@ mod common;
 
 use std::path::PathBuf;
 use trilimb::model::RobotModel;
-use trilimb::runner::RunResult;
+use trilimb::plan::{PlanEvent, PlannerKind};
+use trilimb::run::EventKind;
+use trilimb::run::RunResult;
 use trilimb::scenario::Scenario;
-use trilimb::sim::EventKind;
 
 fn load(name: &str, planner: &str) -> (RobotModel, Scenario) {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("worlds/{name}.toml"));
@@ -23,19 +24,15 @@ fn runs(name: &str, planner: &str, seeds: &[u64]) -> Vec<RunResult> {
     common::run_seeds(&m, &sc, seeds)
 }
 
-fn replans(r: &RunResult, planner: &str) -> Vec<String> {
+/// The re-plans of a run by `planner`, with their times.
+fn replans(r: &RunResult, planner: &str) -> Vec<f64> {
+    let kind = PlannerKind::from_name(planner).expect("a planner");
     r.events
         .iter()
-        .filter_map(|e| match &e.kind {
-            EventKind::Phase { label } => Some(label.clone()),
-            _ => None,
+        .filter(|e| {
+            matches!(&e.kind, EventKind::Plan(PlanEvent::Replanned { planner, .. }) if *planner == kind)
         })
-        .flat_map(|l| {
-            l.split("; ")
-                .filter(|p| p.starts_with(&format!("{planner}: ")))
-                .map(str::to_string)
-                .collect::<Vec<_>>()
-        })
+        .map(|e| e.time)
         .collect()
 }
 
@@ -63,10 +60,6 @@ fn rrt_connect_replans_around_the_sudden_obstacle_once_per_run() {
     for r in &rs {
         let rp = replans(r, "rrt_connect");
         assert_eq!(rp.len(), 1, "seed {}: {rp:?}", r.seed);
-        assert!(
-            rp[0].contains("re-planned from where the limb is"),
-            "{rp:?}"
-        );
         // Planned after perception: the obstacle was reported before the re-plan.
         let perceived = r
             .events
@@ -74,12 +67,7 @@ fn rrt_connect_replans_around_the_sudden_obstacle_once_per_run() {
             .find(|e| matches!(e.kind, EventKind::ObstaclePerceived { .. }))
             .map(|e| e.time)
             .expect("perceived");
-        let replanned = r
-            .events
-            .iter()
-            .find(|e| matches!(&e.kind, EventKind::Phase { label } if label.contains("re-planned")))
-            .map(|e| e.time)
-            .expect("re-planned");
+        let replanned = rp[0];
         assert!(replanned >= perceived, "{replanned} < {perceived}");
     }
     // Measured (README, "Baselines on the climb"): seeds 0-9 all pass, 10.9-17.5 mm from

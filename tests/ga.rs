@@ -117,7 +117,7 @@ fn a_progressive_ga_phase_moves_the_cup_toward_the_target() {
     )
     .unwrap();
     let m = trilimb::model::RobotModel::load(&sc.model_path).unwrap();
-    let (base, q) = trilimb::sim::Sim::start_pose(&m, &sc);
+    let (base, q) = trilimb::kin::start_pose(&m, &sc.robot);
     let task = ReachTask {
         limb: 0,
         target: Vector3::new(0.17, 0.03, 0.12),
@@ -169,7 +169,7 @@ mod vsga_rules {
         )
         .unwrap();
         let m = trilimb::model::RobotModel::load(&sc.model_path).unwrap();
-        let (base, q) = trilimb::sim::Sim::start_pose(&m, &sc);
+        let (base, q) = trilimb::kin::start_pose(&m, &sc.robot);
         (m, base, q)
     }
 

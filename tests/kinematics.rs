@@ -91,7 +91,7 @@ fn stance_ik_keeps_every_cup_fixed_while_the_body_moves() {
     let m = model();
     let sc =
         Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/stand.toml")).unwrap();
-    let (base0, q0) = Sim::start_pose(&m, &sc);
+    let (base0, q0) = trilimb::kin::start_pose(&m, &sc.robot);
     let poses0 = kin::forward(&m, &base0, &q0);
     let ankles: Vec<Vector3<f64>> = m
         .limbs

@@ -10,9 +10,11 @@ use trilimb::kin;
 use trilimb::kin::check::KnownObstacle;
 use trilimb::model::RobotModel;
 use trilimb::plan::compliance::{Compliance, RuleBase};
-use trilimb::runner::RunResult;
+use trilimb::plan::{ClimbPhase, PlanEvent};
+use trilimb::run::EventKind;
+use trilimb::run::RunResult;
 use trilimb::scenario::Scenario;
-use trilimb::sim::EventKind;
+use trilimb::sim::SimEvent;
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -287,11 +289,12 @@ fn failures(rs: &[RunResult]) -> Vec<(u64, Vec<String>)> {
         .collect()
 }
 
-fn phases(r: &RunResult) -> Vec<String> {
+/// The swing phases of a run (the paper's Fig. 15), in order.
+fn phases(r: &RunResult) -> Vec<ClimbPhase> {
     r.events
         .iter()
         .filter_map(|e| match &e.kind {
-            EventKind::Phase { label } => Some(label.clone()),
+            EventKind::Plan(PlanEvent::SwingPhase { phase, .. }) => Some(*phase),
             _ => None,
         })
         .collect()
@@ -314,9 +317,9 @@ fn climb_wall_sudden_obstacle_passes_in_three_phases_for_every_seed_of_the_set()
     assert!(failures(&rs).is_empty(), "{:?}", failures(&rs));
     for r in &rs {
         let p = phases(r);
-        let i1 = p.iter().position(|l| l.contains("phase 1 (first grade)"));
-        let i2 = p.iter().position(|l| l.contains("phase 2 (second grade)"));
-        let i3 = p.iter().position(|l| l.contains("phase 3 (first grade)"));
+        let i1 = p.iter().position(|&x| x == ClimbPhase::One);
+        let i2 = p.iter().position(|&x| x == ClimbPhase::Two);
+        let i3 = p.iter().position(|&x| x == ClimbPhase::Three);
         assert!(
             matches!((i1, i2, i3), (Some(a), Some(b), Some(c)) if a < b && b < c),
             "seed {}: {p:?}",
@@ -362,11 +365,12 @@ fn climb_wall_two_cups_puts_cups_a_and_b_on_the_wall_for_every_seed_of_the_set()
         // Limb b moved while the robot hung on one wall cup (a) and one floor cup (c).
         let at = |want: &dyn Fn(&EventKind) -> bool| r.events.iter().position(|e| want(&e.kind));
         let a_on_wall = at(
-            &|k| matches!(k, EventKind::CupAttached { limb, surface } if limb == "a" && surface == "wall"),
+            &|k| matches!(k, EventKind::Sim(SimEvent::CupAttached { limb, surface }) if limb == "a" && surface == "wall"),
         );
-        let b_released = at(&|k| matches!(k, EventKind::CupReleased { limb } if limb == "b"));
+        let b_released =
+            at(&|k| matches!(k, EventKind::Sim(SimEvent::CupReleased { limb }) if limb == "b"));
         let b_on_wall = at(
-            &|k| matches!(k, EventKind::CupAttached { limb, surface } if limb == "b" && surface == "wall"),
+            &|k| matches!(k, EventKind::Sim(SimEvent::CupAttached { limb, surface }) if limb == "b" && surface == "wall"),
         );
         assert!(
             matches!((a_on_wall, b_released, b_on_wall), (Some(x), Some(y), Some(z)) if x < y && y < z),

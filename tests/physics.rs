@@ -7,7 +7,7 @@ use std::path::Path;
 use trilimb::kin;
 use trilimb::model::RobotModel;
 use trilimb::scenario::Scenario;
-use trilimb::sim::{CupState, EventKind, LoadKind, Sim};
+use trilimb::sim::{AttachBlocker, CupState, LoadKind, Sim, SimCommand, SimEvent};
 
 fn stand() -> (RobotModel, Scenario) {
     let sc =
@@ -23,10 +23,10 @@ fn steps(sim: &mut Sim, model: &RobotModel, n: usize) {
 }
 
 fn lost(sim: &Sim) -> Vec<(String, LoadKind, f64)> {
-    sim.events
+    sim.events()
         .iter()
-        .filter_map(|e| match &e.kind {
-            EventKind::CupLost {
+        .filter_map(|(_, e)| match e {
+            SimEvent::CupLost {
                 limb, kind, load, ..
             } => Some((limb.clone(), *kind, *load)),
             _ => None,
@@ -36,16 +36,11 @@ fn lost(sim: &Sim) -> Vec<(String, LoadKind, f64)> {
 
 /// Pushes on cup `limb` with a constant world force (N) and torque (N·m).
 fn load_cup(sim: &mut Sim, model: &RobotModel, limb: usize, f: Vector3<f64>, m: Vector3<f64>) {
-    let h = sim.bodies[model.limbs[limb].cup_link];
-    let rb = sim.world.bodies.get_mut(h).unwrap();
-    rb.add_force(
-        rapier3d::math::Vector::new(f.x as f32, f.y as f32, f.z as f32),
-        true,
-    );
-    rb.add_torque(
-        rapier3d::math::Vector::new(m.x as f32, m.y as f32, m.z as f32),
-        true,
-    );
+    sim.queue(SimCommand::SetExternalForce {
+        link: model.limbs[limb].cup_link,
+        force: f,
+        torque: m,
+    });
 }
 
 #[test]
@@ -82,9 +77,9 @@ fn pull_below_the_limit_holds() {
     steps(&mut sim, &model, 200);
     assert!(lost(&sim).is_empty(), "{:?}", lost(&sim));
     assert!(
-        sim.cups[0].peak.pull > 0.3 * model.cup.pull_off,
+        sim.cups()[0].peak.pull > 0.3 * model.cup.pull_off,
         "pull {:.1} N",
-        sim.cups[0].peak.pull
+        sim.cups()[0].peak.pull
     );
 }
 
@@ -132,26 +127,27 @@ fn peel_moment_over_the_limit_tears_the_cup_off() {
 fn ankle_brakes_engage_with_two_cups_and_release_with_three() {
     let (model, sc) = stand();
     let mut sim = Sim::new(&model, &sc);
-    let braked = |sim: &Sim, l: usize| sim.servos[model.limbs[l].ankle[0]].braked;
+    let braked = |sim: &Sim, l: usize| sim.servo(model.limbs[l].ankle[0]).braked;
     assert!(
         !(braked(&sim, 0) || braked(&sim, 1) || braked(&sim, 2)),
         "three cups: all free"
     );
-    sim.release_cup(&model, 0);
+    sim.queue(SimCommand::ReleaseCup(0));
+    // The command takes effect at the start of the next step.
+    steps(&mut sim, &model, 1);
     assert!(
         !braked(&sim, 0) && braked(&sim, 1) && braked(&sim, 2),
         "two cups hold: their ankles brake"
     );
     // The released cup is still flush and at rest: switching the vacuum on re-attaches it.
-    sim.arm_cup(0);
+    sim.queue(SimCommand::ArmCup(0));
     for _ in 0..100 {
         steps(&mut sim, &model, 10);
-        sim.update_cups(&model);
     }
     assert!(
-        matches!(sim.cups[0].state, CupState::Attached { .. }),
+        matches!(sim.cups()[0].state, CupState::Attached { .. }),
         "{:?}",
-        sim.cups[0].state
+        sim.cups()[0].state
     );
     assert!(
         !(braked(&sim, 0) || braked(&sim, 1) || braked(&sim, 2)),
@@ -168,22 +164,24 @@ fn cup_attach_is_refused_when_too_far_or_moving() {
     let mut sim = Sim::new(&model, &sc);
     // Lift limb a: the hip pitch up by 10 degrees.
     let mut q: Vec<f64> = (0..model.joints.len())
-        .map(|j| sim.servos[j].command)
+        .map(|j| sim.servo(j).command)
         .collect();
     q[model.limbs[0].worm[1]] += 10f64.to_radians();
-    sim.command_worms(&model, &q);
+    sim.queue(SimCommand::WormTargets(q.clone()));
     steps(&mut sim, &model, 20);
     let moving = sim.attach_check(&model, 0).unwrap_err();
-    assert!(moving.contains("moving"), "{moving}");
+    assert!(matches!(moving, AttachBlocker::Moving { .. }), "{moving}");
     steps(&mut sim, &model, 600);
     let far = sim.attach_check(&model, 0).unwrap_err();
-    assert!(far.contains("mm from the floor"), "{far}");
-    sim.arm_cup(0);
+    assert!(
+        matches!(&far, AttachBlocker::TooFar { surface, .. } if surface == "floor"),
+        "{far}"
+    );
+    sim.queue(SimCommand::ArmCup(0));
     for _ in 0..50 {
         steps(&mut sim, &model, 10);
-        sim.update_cups(&model);
     }
-    assert_eq!(sim.cups[0].state, CupState::Armed);
+    assert_eq!(sim.cups()[0].state, CupState::Armed);
 }
 
 #[test]
@@ -209,7 +207,7 @@ fn worm_joint_does_not_back_drive_under_a_load_below_its_hold_torque() {
         "knee moved {:.3} deg",
         (q1 - q0).to_degrees()
     );
-    assert!(!sim.servos[knee].stalled);
+    assert!(!sim.servo(knee).stalled);
 }
 
 #[test]
@@ -281,7 +279,7 @@ fn cup_reads_an_applied_moment() {
         Vector3::new(0.0, 2.0, 0.0),
     );
     steps(&mut sim, &model, 500);
-    let peel = sim.cups[0].load.peel;
+    let peel = sim.cups()[0].load.peel;
     assert!(
         (peel - 2.0).abs() < 0.25,
         "read {peel:.3} N·m for an applied 2 N·m"
@@ -303,16 +301,16 @@ fn cup_attach_is_refused_when_misaligned() {
         .inverse_transform_point(&nalgebra::Point3::from(ankle))
         .coords;
     let l = &model.limbs[0];
-    let reference = l.worm.map(|j| sim.servos[j].command);
+    let reference = l.worm.map(|j| sim.servo(j).command);
     let q_leg = kin::leg_ik(&model, 0, &local, &reference).unwrap();
     let mut q: Vec<f64> = (0..model.joints.len())
-        .map(|j| sim.servos[j].command)
+        .map(|j| sim.servo(j).command)
         .collect();
     for (k, &j) in l.worm.iter().enumerate() {
         q[j] = q_leg[k];
     }
-    sim.command_worms(&model, &q);
+    sim.queue(SimCommand::WormTargets(q.clone()));
     steps(&mut sim, &model, 3000);
     let why = sim.attach_check(&model, 0).unwrap_err();
-    assert!(why.contains("tilted"), "{why}");
+    assert!(matches!(why, AttachBlocker::Tilted { .. }), "{why}");
 }

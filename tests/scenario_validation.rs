@@ -112,3 +112,61 @@ fn cli_exits_2_on_bad_input_and_names_the_file() {
     assert!(err.contains("bad.toml"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The step_floor_unbalanced scenario (its cups b and c peel at 1 s) with `criteria` as
+/// its criteria table; and the line that table starts on.
+fn unbalanced_with(criteria: &str) -> (String, usize) {
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/step_floor_unbalanced.toml"),
+    )
+    .unwrap();
+    let cut = text.find("[criteria]").unwrap();
+    let line = text[..cut].lines().count() + 1;
+    (format!("{}[criteria]\n{criteria}\n", &text[..cut]), line)
+}
+
+#[test]
+fn a_criteria_table_that_judges_nothing_is_bad_input() {
+    // Regression: `no_cup_lost = false` alone judged nothing, and the run printed PASS
+    // while cups b and c peeled.
+    let (text, line) = unbalanced_with("no_cup_lost = false");
+    let m = refuse(&text);
+    assert!(m.contains(&format!("line {}", line + 1)), "{m}");
+    // An empty list judges nothing either.
+    let (text, _) = unbalanced_with("cups_held = []");
+    let m = refuse(&text);
+    assert!(m.contains("criteria"), "{m}");
+}
+
+#[test]
+fn a_boolean_criterion_set_to_false_is_refused_beside_others() {
+    let (text, line) = unbalanced_with("expect_cup_lost = true\nno_stall = false");
+    let m = refuse(&text);
+    assert!(m.contains(&format!("line {}", line + 2)), "{m}");
+}
+
+#[test]
+fn the_cli_refuses_a_criteria_table_that_judges_nothing_with_exit_2() {
+    let dir = std::env::temp_dir().join(format!("trilimb-nothing-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("judges_nothing.toml");
+    let (text, _) = unbalanced_with("no_cup_lost = false");
+    // The copy sits elsewhere: its model path must still resolve.
+    let text = text.replace(
+        "../models/three_limb.toml",
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("models/three_limb.toml")
+            .display()
+            .to_string(),
+    );
+    std::fs::write(&file, text).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_trilimb"))
+        .args(["run", "--no-record"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("judges_nothing.toml"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

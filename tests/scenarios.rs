@@ -2,10 +2,13 @@
 
 use std::path::Path;
 use trilimb::model::RobotModel;
-use trilimb::runner::{run, RunOptions};
+use trilimb::plan::{PlanEvent, Status as PlanStatus};
+use trilimb::run::{run, EventKind, RunOptions};
 use trilimb::scenario::Scenario;
+use trilimb::sim::SimEvent;
+use trilimb::verdict::Status;
 
-fn run_bundled(name: &str) -> trilimb::runner::RunResult {
+fn run_bundled(name: &str) -> trilimb::run::RunResult {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("worlds")
         .join(format!("{name}.toml"));
@@ -14,7 +17,7 @@ fn run_bundled(name: &str) -> trilimb::runner::RunResult {
     run(&model, &sc, &RunOptions::default())
 }
 
-fn assert_passes(r: &trilimb::runner::RunResult) {
+fn assert_passes(r: &trilimb::run::RunResult) {
     let failed: Vec<String> = r
         .verdict
         .criteria
@@ -54,17 +57,17 @@ fn obstacles_spawn_and_vanish_on_schedule() {
     let spawned = r
         .events
         .iter()
-        .filter(|e| matches!(e.kind, trilimb::sim::EventKind::ObstacleSpawned { .. }))
+        .filter(|e| matches!(e.kind, EventKind::Sim(SimEvent::ObstacleSpawned { .. })))
         .count();
     let gone = r
         .events
         .iter()
-        .filter(|e| matches!(e.kind, trilimb::sim::EventKind::ObstacleDespawned { .. }))
+        .filter(|e| matches!(e.kind, EventKind::Sim(SimEvent::ObstacleDespawned { .. })))
         .count();
     let seen = r
         .events
         .iter()
-        .filter(|e| matches!(e.kind, trilimb::sim::EventKind::ObstaclePerceived { .. }))
+        .filter(|e| matches!(e.kind, EventKind::ObstaclePerceived { .. }))
         .count();
     assert_eq!((spawned, gone, seen), (3, 3, 3));
 }
@@ -96,14 +99,14 @@ fn balanced_step_along_the_floor_reattaches_the_cup() {
         .events
         .iter()
         .filter(
-            |e| matches!(&e.kind, trilimb::sim::EventKind::CupAttached { limb, .. } if limb == "a"),
+            |e| matches!(&e.kind, EventKind::Sim(SimEvent::CupAttached { limb, .. }) if limb == "a"),
         )
         .count();
     assert_eq!(attached, 1, "cup a re-attached once");
 }
 
 #[test]
-fn a_script_with_an_unreachable_swing_is_infeasible_and_fails() {
+fn a_script_with_an_unreachable_swing_is_infeasible_and_stops_before_the_robot_moves() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/step_floor.toml");
     let text = std::fs::read_to_string(&path)
         .unwrap()
@@ -112,22 +115,20 @@ fn a_script_with_an_unreachable_swing_is_infeasible_and_fails() {
     let model = RobotModel::load(&sc.model_path).unwrap();
     let r = run(&model, &sc, &RunOptions::default());
     let planned = r.events.iter().find_map(|e| match &e.kind {
-        trilimb::sim::EventKind::Planned { status, detail, .. } => {
-            Some((status.clone(), detail.clone()))
-        }
+        EventKind::Planned { status, detail, .. } => Some((*status, detail.clone())),
         _ => None,
     });
     let (status, detail) = planned.expect("the planner reported");
-    assert_eq!(status, "infeasible");
-    assert!(detail.contains("leg a cannot reach"), "{detail}");
-    assert!(!r.verdict.passed());
-    let c = r
-        .verdict
-        .criteria
+    assert_eq!(status, PlanStatus::Infeasible);
+    // The message is for people: no Rust structs in it.
+    assert!(!detail.contains('{'), "{detail}");
+    // The run stopped before the robot moved: no physics step, verdict infeasible.
+    assert_eq!(r.verdict.status, Status::Infeasible);
+    assert_eq!(r.steps, 0);
+    assert!(!r
+        .events
         .iter()
-        .find(|c| c.name == "task_complete")
-        .unwrap();
-    assert!(!c.passed && c.measured.contains("infeasible"), "{c:?}");
+        .any(|e| matches!(&e.kind, EventKind::Sim(SimEvent::CupReleased { .. }))));
 }
 
 #[test]
@@ -135,7 +136,11 @@ fn progressive_ga_puts_cup_a_on_a_point_in_free_space() {
     let r = run_bundled("reach_static");
     assert_passes(&r);
     assert!(r.metrics.reach_distance <= 0.005);
-    let phases = r.events.iter().filter(|e| matches!(&e.kind, trilimb::sim::EventKind::Phase { label } if label.starts_with("GA phase"))).count();
+    let phases = r
+        .events
+        .iter()
+        .filter(|e| matches!(&e.kind, EventKind::Plan(PlanEvent::GaPhase { .. })))
+        .count();
     assert!(phases >= 2, "planned in {phases} phases");
 }
 

@@ -20,6 +20,16 @@ pub struct KnownObstacle {
     pub pose: Isometry3<f64>,
 }
 
+impl std::fmt::Debug for KnownObstacle {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("KnownObstacle")
+            .field("name", &self.name)
+            .field("shape", &self.shape.shape_type())
+            .field("pose", &self.pose)
+            .finish()
+    }
+}
+
 /// The static world and the known obstacles, with a BVH over the obstacles.
 pub struct Environment {
     /// Outward normal and a point of each steel plane.
@@ -113,8 +123,8 @@ impl<'m> Checker<'m> {
                     .iter()
                     .map(|s| {
                         (
-                            crate::sim::shape_of(&s.kind),
-                            s.origin * crate::sim::shape_frame(&s.kind),
+                            crate::kin::shape::shape_of(&s.kind),
+                            s.origin * crate::kin::shape::shape_frame(&s.kind),
                         )
                     })
                     .collect()
@@ -328,10 +338,10 @@ fn aabb_distance(a: &Aabb, b: &Aabb) -> f32 {
 }
 
 fn to_pose(p: &Isometry3<f64>) -> Pose {
-    crate::sim::convert::pose_to_glam(p)
+    crate::kin::convert::pose_to_glam(p)
 }
 
 /// The parry shape of a scenario obstacle.
 pub fn obstacle_shape(kind: &ShapeKind) -> SharedShape {
-    crate::sim::shape_of(kind)
+    crate::kin::shape::shape_of(kind)
 }

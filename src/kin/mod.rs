@@ -2,9 +2,12 @@
 //! of mass, on the immutable [`RobotModel`]. Pure nalgebra, no physics.
 
 pub mod check;
+pub mod convert;
+pub mod shape;
 
 use crate::model::{LinkId, RobotModel};
-use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+use crate::scenario::RobotSpec;
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 /// World poses of every link for a base pose and a joint vector (`q[j]` for joint `j`, rad).
 pub fn forward(model: &RobotModel, base: &Isometry3<f64>, q: &[f64]) -> Vec<Isometry3<f64>> {
@@ -55,6 +58,19 @@ pub enum IkFailure {
     OutOfReach { distance: f64 },
     /// Solutions exist but every one violates a joint limit.
     JointLimits,
+}
+
+impl std::fmt::Display for IkFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            IkFailure::OutOfReach { distance } => write!(
+                f,
+                "out of reach ({:.0} mm from the hip pitch axis in the leg plane)",
+                distance * 1e3
+            ),
+            IkFailure::JointLimits => write!(f, "every solution breaks a joint limit"),
+        }
+    }
 }
 
 /// All closed-form solutions that put the ankle centre of limb `limb` at `target`
@@ -170,4 +186,50 @@ fn wrap(a: f64) -> f64 {
         x += two_pi;
     }
     x
+}
+
+/// The start configuration of a scenario's robot: every leg at the stance angles, cups
+/// flush on the floor. Returns the base pose and the joint vector.
+pub fn start_pose(model: &RobotModel, robot: &RobotSpec) -> (Isometry3<f64>, Vec<f64>) {
+    let mut q = vec![0.0; model.joints.len()];
+    for (li, l) in model.limbs.iter().enumerate() {
+        q[l.worm[0]] = robot.stance_hip_yaw_deg[li].to_radians();
+        q[l.worm[1]] = robot.stance_hip_pitch_deg.to_radians();
+        q[l.worm[2]] = robot.stance_knee_deg.to_radians();
+    }
+    let rot = UnitQuaternion::from_euler_angles(0.0, 0.0, robot.base_yaw_deg.to_radians());
+    let probe = Isometry3::from_parts(Translation3::new(0.0, 0.0, 0.0), rot);
+    // Each cup flush on the floor: the ankle pitch that turns the cup axis straight
+    // down (golden-section search over the ankle's range).
+    for l in &model.limbs {
+        let j = l.ankle[1];
+        let misalign = |a: f64, q: &mut Vec<f64>| {
+            q[j] = a;
+            let poses = forward(model, &probe, q);
+            1.0 - cup_face(model, &poses, l.cup_link).1.dot(&-Vector3::z())
+        };
+        let (mut lo, mut hi) = (model.joints[j].lower, model.joints[j].upper);
+        let g = 0.618_033_988_749_895;
+        for _ in 0..80 {
+            let a = hi - g * (hi - lo);
+            let b = lo + g * (hi - lo);
+            if misalign(a, &mut q) < misalign(b, &mut q) {
+                hi = b;
+            } else {
+                lo = a;
+            }
+        }
+        q[j] = 0.5 * (lo + hi);
+    }
+    let poses = forward(model, &probe, &q);
+    let lowest = model
+        .limbs
+        .iter()
+        .map(|l| cup_face(model, &poses, l.cup_link).0.z)
+        .fold(f64::INFINITY, f64::min);
+    let base = Isometry3::from_parts(
+        Translation3::new(robot.base_xy[0], robot.base_xy[1], -lowest),
+        rot,
+    );
+    (base, q)
 }

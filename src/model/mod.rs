@@ -177,7 +177,7 @@ impl RobotModel {
     pub fn load(sidecar_path: &Path) -> Result<RobotModel> {
         let sidecar_text = read_text(sidecar_path, MAX_MODEL_FILE_BYTES)?;
         let side: sidecar::SidecarFile = toml::from_str(&sidecar_text)
-            .map_err(|e| crate::scenario::toml_error(sidecar_path, &sidecar_text, &e))?;
+            .map_err(|e| crate::error::toml_error(sidecar_path, &sidecar_text, &e))?;
         let urdf_path = sidecar_path
             .parent()
             .unwrap_or(Path::new("."))
@@ -195,7 +195,7 @@ impl RobotModel {
         urdf_text: String,
     ) -> Result<RobotModel> {
         let side: sidecar::SidecarFile = toml::from_str(sidecar_text)
-            .map_err(|e| crate::scenario::toml_error(sidecar_path, sidecar_text, &e))?;
+            .map_err(|e| crate::error::toml_error(sidecar_path, sidecar_text, &e))?;
         build(sidecar_path, sidecar_text, side, urdf_path, urdf_text)
     }
 

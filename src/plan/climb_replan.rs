@@ -17,7 +17,7 @@
 
 use super::progressive_ga::{plan_phase_with, GaParams, ReachTask, VsParams};
 use super::rrt_connect::{path_length, rrt_connect, shortcut, RrtParams};
-use super::{GenerationStat, Termination};
+use super::{GenerationStat, PlannerKind, Termination};
 use crate::kin;
 use crate::kin::check::{Checker, Environment};
 use crate::model::{LinkId, RobotModel};
@@ -44,13 +44,13 @@ pub enum Avoidance {
 }
 
 impl Avoidance {
-    /// The planner name this avoidance runs under.
-    pub fn planner_name(&self) -> &'static str {
+    /// The planner this avoidance runs under.
+    pub fn planner_kind(&self) -> PlannerKind {
         match self {
-            Avoidance::Compliance => "two_grade",
-            Avoidance::Rrt(_) => "rrt_connect",
-            Avoidance::Ga { vs: None, .. } => "progressive_ga",
-            Avoidance::Ga { vs: Some(_), .. } => "vsga",
+            Avoidance::Compliance => PlannerKind::TwoGrade,
+            Avoidance::Rrt(_) => PlannerKind::RrtConnect,
+            Avoidance::Ga { vs: None, .. } => PlannerKind::ProgressiveGa,
+            Avoidance::Ga { vs: Some(_), .. } => PlannerKind::Vsga,
         }
     }
 }
@@ -152,15 +152,25 @@ impl SwingQuery<'_> {
     }
 
     /// Re-plans with `avoidance` (not `Compliance`). Err says why no path was found.
-    pub fn plan(&self, avoidance: &Avoidance, rng: &mut ChaCha8Rng) -> Result<Replanned, String> {
+    pub fn plan(
+        &self,
+        avoidance: &Avoidance,
+        rng: &mut ChaCha8Rng,
+        term: &Termination,
+    ) -> Result<Replanned, String> {
         match avoidance {
             Avoidance::Compliance => Err("virtual compliance does not re-plan".into()),
-            Avoidance::Rrt(p) => self.rrt(p, rng),
-            Avoidance::Ga { ga, vs } => self.ga(ga, vs.as_ref(), rng),
+            Avoidance::Rrt(p) => self.rrt(p, rng, term),
+            Avoidance::Ga { ga, vs } => self.ga(ga, vs.as_ref(), rng, term),
         }
     }
 
-    fn rrt(&self, p: &RrtParams, rng: &mut ChaCha8Rng) -> Result<Replanned, String> {
+    fn rrt(
+        &self,
+        p: &RrtParams,
+        rng: &mut ChaCha8Rng,
+        term: &Termination,
+    ) -> Result<Replanned, String> {
         // The obstacle may have appeared closer to the limb than the clearance, or next to
         // the approach configuration the objective fixed: the path may then come as close
         // as its ends are (less a tenth of a millimetre), never closer, and never touch.
@@ -181,9 +191,15 @@ impl SwingQuery<'_> {
         let limb = &self.model.limbs[self.limb];
         let lo: Q = limb.worm.map(|j| self.model.joints[j].lower);
         let hi: Q = limb.worm.map(|j| self.model.joints[j].upper);
-        let term = Termination::after(std::time::Duration::from_secs(5));
-        let path = rrt_connect(self.start, self.goal, (lo, hi), &valid, p, rng, &term)
-            .ok_or_else(|| format!("no path in {} iterations", p.max_iterations))?;
+        let path = rrt_connect(self.start, self.goal, (lo, hi), &valid, p, rng, term).ok_or_else(
+            || {
+                if term.should_stop() {
+                    "the planning budget ran out".to_string()
+                } else {
+                    format!("no path in {} iterations", p.max_iterations)
+                }
+            },
+        )?;
         let path = shortcut(path, p.shortcut_iterations, p.resolution, &valid, rng);
         let length = path_length(&path);
         Ok(Replanned {
@@ -209,6 +225,7 @@ impl SwingQuery<'_> {
         ga: &GaParams,
         vs: Option<&VsParams>,
         rng: &mut ChaCha8Rng,
+        term: &Termination,
     ) -> Result<Replanned, String> {
         let limb = &self.model.limbs[self.limb];
         let task = ReachTask {
@@ -226,6 +243,9 @@ impl SwingQuery<'_> {
         for phase in 0..ga.max_phases {
             if distance <= GA_TOLERANCE {
                 break;
+            }
+            if term.should_stop() {
+                return Err("the planning budget ran out".into());
             }
             let pp = plan_phase_with(
                 self.model,

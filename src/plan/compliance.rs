@@ -394,11 +394,11 @@ impl Compliance {
                     let s = &model.contact_spheres[i];
                     let c = centre(i);
                     let proj = o.shape.project_point(
-                        &crate::sim::convert::pose_to_glam(&o.pose),
-                        crate::sim::convert::vec_to_glam(&c),
+                        &crate::kin::convert::pose_to_glam(&o.pose),
+                        crate::kin::convert::vec_to_glam(&c),
                         true,
                     );
-                    let q = crate::sim::convert::vec_to_na(proj.point);
+                    let q = crate::kin::convert::vec_to_na(proj.point);
                     let gap = (c - q).norm() - s.radius;
                     if gap > self.rules.range {
                         continue;

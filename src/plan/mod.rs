@@ -1,20 +1,35 @@
-//! The planner seam: every planner turns an [`Observation`] into a [`Command`] at the
-//! control rate. Planners see the model and what perception reported, never rapier.
+//! The planner seam (OMPL style): a [`Problem`] (the model, the shared checker, what
+//! perception reported, the current state and what the executor commands), planners that
+//! [`Planner::solve`] and plan their [`step::Step`]s under a [`Termination`], and typed
+//! [`PlanEvent`]s and [`Telemetry`] for the log. Planners see the model and what
+//! perception reported, never the physics; [`crate::exec`] carries their steps out.
 
+pub mod climb_replan;
+pub mod compliance;
+pub mod event;
+pub mod ga;
+pub mod progressive_ga;
+pub mod reach;
+pub mod rrt_connect;
 pub mod script;
+pub mod spline;
+pub mod step;
+pub mod two_grade;
 
-use crate::kin::check::{Checker, Environment};
+pub use crate::world::CupMode;
+pub use event::{ClimbPhase, PlanEvent, Telemetry};
+
+use crate::kin::check::{Checker, Environment, KnownObstacle};
 use crate::model::RobotModel;
 use nalgebra::{Isometry3, Vector3};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-/// What a cup looks like to the controller.
+/// What a cup looks like to the planners.
 #[derive(Debug, Clone)]
 pub struct CupView {
-    /// free, armed, attaching, attached, lost
-    pub state: &'static str,
+    pub mode: CupMode,
     /// Face centre (world, m).
     pub face: Vector3<f64>,
     /// Ankle centre, the origin of the cup link (world, m).
@@ -25,22 +40,14 @@ pub struct CupView {
     pub anchor_ankle: Option<Vector3<f64>>,
     /// Outward normal of the surface it holds on, if attached.
     pub normal: Option<Vector3<f64>>,
-    /// Armed but not gripping: which attach condition fails now.
+    /// Armed but not gripping: which attach condition fails now, in words.
     pub waiting: Option<String>,
 }
 
 impl CupView {
     pub fn holding(&self) -> bool {
-        self.state == "attached"
+        self.mode.holding()
     }
-}
-
-/// An obstacle the perception step has reported (after its latency).
-#[derive(Debug, Clone)]
-pub struct PerceivedObstacle {
-    pub name: String,
-    /// World pose when perceived.
-    pub pose: Isometry3<f64>,
 }
 
 /// One control tick's view of the world.
@@ -53,45 +60,59 @@ pub struct Observation<'a> {
     /// Measured joint angles, model joint order (rad).
     pub q: &'a [f64],
     pub cups: &'a [CupView],
-    pub obstacles: &'a [PerceivedObstacle],
-    /// Surface normals by cup-view index are in `cups`; the floor normal, for planners
-    /// that need the up direction: the opposite of gravity.
+    /// The obstacles perception reported (as they were one latency ago).
+    pub obstacles: &'a [KnownObstacle],
+    /// Up: the opposite of gravity.
     pub up: Vector3<f64>,
 }
 
-/// A cup command.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum CupCommand {
-    /// Vacuum on: attach when the conditions hold.
-    Arm(usize),
-    /// Vacuum off.
-    Release(usize),
+/// The planners there are. Parsed once from the scenario (`task.planner`) or the command
+/// line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlannerKind {
+    /// The scenario's `[[task.step]]` list, in order.
+    Script,
+    /// Method A (paper §2): the progressive GA, eq. 4.
+    ProgressiveGa,
+    /// Method A in dynamic environments: the variable-structure GA, eq. 5 and its rules.
+    Vsga,
+    /// The baseline: RRT-Connect over the shared checker.
+    RrtConnect,
+    /// Method B: the two-grade search with virtual compliance.
+    TwoGrade,
 }
 
-/// What the controller wants this tick.
-#[derive(Debug, Clone, Default)]
-pub struct Command {
-    /// Worm joint targets (rad), model joint order; ankle entries are ignored.
-    pub worm_targets: Vec<f64>,
-    pub cups: Vec<CupCommand>,
-    /// The body pose the plan intends now (for drift measurement).
-    pub planned_base: Option<Isometry3<f64>>,
-    /// Set when the plan enters a new phase (a label for the event log).
-    pub phase: Option<String>,
-    /// The task is complete.
-    pub done: bool,
-    /// The planner gave up, and why.
-    pub failed: Option<String>,
-    /// Search progress made this tick (GA planners: one entry per generation).
-    pub progress: Vec<GenerationStat>,
-    /// A newly planned cup path (world points, m).
-    pub cup_path: Option<Vec<Vector3<f64>>>,
-    /// Wall time (s) of a planning phase finished this tick.
-    pub plan_time: Option<f64>,
-    /// Method B: the objective configuration the first grade found this tick.
-    pub objective: Option<two_grade::Objective>,
-    /// Method B: the second grade's inputs, fired rules and outputs this tick.
-    pub compliance: Option<compliance::ComplianceTick>,
+impl PlannerKind {
+    pub const ALL: [PlannerKind; 5] = [
+        PlannerKind::Script,
+        PlannerKind::ProgressiveGa,
+        PlannerKind::Vsga,
+        PlannerKind::RrtConnect,
+        PlannerKind::TwoGrade,
+    ];
+
+    /// The name used in scenario files, on the command line and in logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlannerKind::Script => "script",
+            PlannerKind::ProgressiveGa => "progressive_ga",
+            PlannerKind::Vsga => "vsga",
+            PlannerKind::RrtConnect => "rrt_connect",
+            PlannerKind::TwoGrade => "two_grade",
+        }
+    }
+
+    /// The planner of a name, if there is one.
+    pub fn from_name(name: &str) -> Option<PlannerKind> {
+        PlannerKind::ALL.into_iter().find(|k| k.name() == name)
+    }
+}
+
+impl std::fmt::Display for PlannerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 /// One generation of a GA search, as logged on `/planner`.
@@ -106,7 +127,7 @@ pub struct GenerationStat {
     /// Crossover and mutation probability in force.
     pub pc: f64,
     pub pm: f64,
-    /// Variable-structure rules that fired in this generation.
+    /// Variable-structure rules that acted in this generation.
     pub rules: Vec<String>,
 }
 
@@ -124,12 +145,83 @@ pub enum Status {
     Infeasible,
 }
 
+impl Status {
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Exact => "exact",
+            Status::Approximate => "approximate",
+            Status::Timeout => "timeout",
+            Status::Infeasible => "infeasible",
+        }
+    }
+}
+
 /// The outcome of [`Planner::solve`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Solution {
     pub status: Status,
     /// In words: what was found, or why not.
     pub detail: String,
+    /// The steps handed out so far no longer hold (a newly perceived obstacle): the
+    /// executor drops them and asks [`Planner::next`] again.
+    pub restart: bool,
+}
+
+impl Solution {
+    pub fn new(status: Status, detail: impl Into<String>) -> Solution {
+        Solution {
+            status,
+            detail: detail.into(),
+            restart: false,
+        }
+    }
+}
+
+/// What a planner wants done next.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Next {
+    /// Carry out these steps, then ask again.
+    Steps(Vec<step::Step>),
+    /// The task is done.
+    Done,
+    /// The planner gives up, and why.
+    Failed(String),
+}
+
+/// What a planner reports while it plans: events for the log and the event list, and
+/// telemetry for the recorder.
+#[derive(Debug, Clone, Default)]
+pub struct Report {
+    pub events: Vec<PlanEvent>,
+    pub telemetry: Vec<Telemetry>,
+    /// Wall time (s) of a search finished in this call.
+    pub plan_time: Option<f64>,
+}
+
+/// The swing the executor is carrying out, as a planner's per-tick corrector sees it: it
+/// may slow the path's clock, bend the limb off the path, or replace the path.
+#[derive(Debug, Clone)]
+pub struct SwingState {
+    pub limb: usize,
+    pub path: step::LimbPath,
+    /// s along the path.
+    pub s: f64,
+    /// rad added to the path's yaw, pitch and knee (the executor keeps the sum within the
+    /// joint limits).
+    pub offset: [f64; 3],
+    /// Path time where the approach along the surface normal starts.
+    pub approach: Option<f64>,
+    /// Body pose the plan holds (world).
+    pub base: Isometry3<f64>,
+}
+
+/// A corrector's answer for one control tick of a swing.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SwingControl {
+    /// Advance the path's clock at `rate` × real time (1: as planned, 0: wait).
+    Follow { rate: f64 },
+    /// The swing cannot go on: the move fails, and why.
+    Fail(String),
 }
 
 /// When a solve must stop: a time budget and an outside cancellation flag.
@@ -173,40 +265,43 @@ pub struct Param {
     pub doc: &'static str,
 }
 
-/// A planning problem: the model, the shared checker, what is known of the world, and
-/// the current state. The goal is the planner's own (its task, set when it was made).
+/// A planning problem: the model, the shared checker, what is known of the world, the
+/// current state and what the executor commands now. The goal is the planner's own (its
+/// task, set when it was made).
 pub struct Problem<'a> {
     pub model: &'a RobotModel,
     pub checker: &'a Checker<'a>,
     pub environment: &'a Environment,
     pub start: &'a Observation<'a>,
+    /// The body pose the plan holds now (world).
+    pub plan_base: Isometry3<f64>,
+    /// The joint targets the executor commands now (rad, model order).
+    pub targets: &'a [f64],
 }
 
-/// A planner: `solve` (re)plans from the current state under a termination condition;
-/// `tick` executes the plan, once per control tick. Every planner implements it, and the
-/// runner knows only this trait.
+/// A planner: `solve` checks the task (and re-checks it when perception changes);
+/// `next` plans the steps the executor carries out next; `swing` may correct a swing in
+/// progress every control tick. Every planner implements it, and the runner knows only
+/// this trait.
 pub trait Planner {
-    fn name(&self) -> &str;
+    fn kind(&self) -> PlannerKind;
     /// The planner's parameters.
     fn params(&self) -> Vec<Param> {
         Vec::new()
     }
-    /// Sets a declared parameter.
-    fn set_param(&mut self, name: &str, _value: f64) -> Result<(), String> {
-        Err(format!(
-            "planner '{}' has no parameter '{name}'",
-            self.name()
-        ))
-    }
-    /// Plans (or re-plans, when the runner learns of a new obstacle) from `problem.start`.
+    /// Checks (or re-checks, when the set of perceived obstacles changes) the task from
+    /// `problem.start`. `Infeasible` at the start stops the run before the robot moves.
     fn solve(&mut self, problem: &Problem, termination: &Termination) -> Solution;
-    /// Called once per control tick.
-    fn tick(&mut self, model: &RobotModel, obs: &Observation) -> Command;
+    /// The steps to carry out next, once the executor has finished the previous ones.
+    fn next(&mut self, problem: &Problem, termination: &Termination, report: &mut Report) -> Next;
+    /// Called every control tick of a swing this planner handed out.
+    fn swing(
+        &mut self,
+        _problem: &Problem,
+        _swing: &mut SwingState,
+        _termination: &Termination,
+        _report: &mut Report,
+    ) -> SwingControl {
+        SwingControl::Follow { rate: 1.0 }
+    }
 }
-pub mod climb_replan;
-pub mod compliance;
-pub mod ga;
-pub mod progressive_ga;
-pub mod rrt_connect;
-pub mod spline;
-pub mod two_grade;

@@ -12,12 +12,15 @@
 //! balance step the scripted planner uses; the stance legs then hold that pose.
 
 use super::ga::{self, Individual};
-use super::script::ScriptPlanner;
-use super::{Command, Observation, Param, Planner, Problem, Solution, Status, Termination};
+use super::reach::{self, ReachStage};
+pub use super::reach::{ReachTask, BALANCE_SLACK, SURFACE_CLEARANCE};
+use super::step::{LimbPath, Polyline, Settle, Step, SwingPath};
+use super::{
+    Next, Param, PlanEvent, Planner, PlannerKind, Problem, Report, Solution, Telemetry, Termination,
+};
 use crate::kin;
 use crate::kin::check::KnownObstacle;
 use crate::model::RobotModel;
-use crate::scenario::Step;
 use nalgebra::{Isometry3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -68,33 +71,6 @@ impl Default for GaParams {
         }
     }
 }
-
-/// A reach task: the moving limb's cup face to a point.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ReachTask {
-    pub limb: usize,
-    /// World point the cup face must reach (m).
-    pub target: Vector3<f64>,
-    /// m
-    pub tolerance: f64,
-    /// m, see [`crate::scenario::Step::ShiftBody`]
-    pub balance_margin: f64,
-    /// (outward normal, point) of the steel surfaces: a path whose cup goes within
-    /// `SURFACE_CLEARANCE` of one is aborted, like one that breaks a joint limit.
-    pub planes: Vec<(Vector3<f64>, Vector3<f64>)>,
-    /// Balance (ours, SPEC §2): the line through the holding cups (two points, world), the
-    /// unit direction from it toward the moving cup's side, and the largest distance the
-    /// centre of mass may have on that side. A path step that puts the centre of mass
-    /// farther out (the peel moment the two cups share grows with it) aborts the individual.
-    pub support: Option<([Vector3<f64>; 2], Vector3<f64>, f64)>,
-}
-
-/// m the moving cup keeps from the surfaces along a GA path (ours: the paper's static
-/// case has no obstacle, but the floor is one).
-pub const SURFACE_CLEARANCE: f64 = 0.005;
-
-/// m the centre of mass may move beyond the balance margin while the limb reaches.
-pub const BALANCE_SLACK: f64 = 0.0;
 
 pub use super::GenerationStat;
 
@@ -236,15 +212,15 @@ pub fn plan_phase_with(
             l.collision.iter().map(move |s| {
                 (
                     li,
-                    crate::sim::shape_of(&s.kind),
-                    s.origin * crate::sim::shape_frame(&s.kind),
+                    crate::kin::shape::shape_of(&s.kind),
+                    s.origin * crate::kin::shape::shape_frame(&s.kind),
                 )
             })
         })
         .collect();
     let obstacle_poses: Vec<parry3d::math::Pose> = obstacles
         .iter()
-        .map(|o| crate::sim::convert::pose_to_glam(&o.pose))
+        .map(|o| crate::kin::convert::pose_to_glam(&o.pose))
         .collect();
     let mut evaluate = |genes: &[i8]| -> Eval {
         let mut cur = q0;
@@ -285,7 +261,7 @@ pub fn plan_phase_with(
             }
             if let Some(vs) = vs {
                 for (li, shape, local) in &checked {
-                    let pose = crate::sim::convert::pose_to_glam(&(poses[*li] * local));
+                    let pose = crate::kin::convert::pose_to_glam(&(poses[*li] * local));
                     for (o, op) in obstacles.iter().zip(&obstacle_poses) {
                         if let Ok(d) =
                             parry3d::query::distance(&pose, shape.as_ref(), op, o.shape.as_ref())
@@ -477,74 +453,6 @@ pub fn plan_phase_with(
     }
 }
 
-/// Balance (ours, SPEC §2) once the moving cup has let go: the line through the two
-/// holding cups, the unit direction from it toward the moving cup's side, and the largest
-/// distance the centre of mass may have on that side (None unless exactly two hold).
-pub fn support_line(
-    task: &ReachTask,
-    obs: &Observation,
-) -> Option<([Vector3<f64>; 2], Vector3<f64>, f64)> {
-    let held: Vec<Vector3<f64>> = obs
-        .cups
-        .iter()
-        .enumerate()
-        .filter(|(i, c)| *i != task.limb && c.holding())
-        .filter_map(|(_, c)| c.anchor)
-        .collect();
-    let [p1, p2] = held[..] else {
-        return None;
-    };
-    let up = obs.up;
-    let line = (p2 - p1).normalize();
-    let to_cup = obs.cups[task.limb].face - p1;
-    let out = (to_cup - line * to_cup.dot(&line) - up * to_cup.dot(&up)).normalize();
-    Some(([p1, p2], out, task.balance_margin + BALANCE_SLACK))
-}
-
-/// What a reach planner does before it plans the limb's path: the balance shift toward the
-/// holding cups' line (`balance_margin`), release of the moving cup, 0.3 s for the brakes.
-pub fn reach_prep(model: &RobotModel, task: &ReachTask) -> ScriptPlanner {
-    let limb = model.limbs[task.limb].name.clone();
-    ScriptPlanner::new(vec![
-        Step::ShiftBody {
-            duration: 3.0,
-            by: None,
-            unload: Some(limb.clone()),
-            center: false,
-            margin: task.balance_margin,
-        },
-        Step::Release { limb },
-        Step::Hold { duration: 0.3 },
-    ])
-}
-
-/// Cumulative joint-space length (largest joint step, rad) along a polyline.
-pub fn arc_lengths(path: &[[f64; 3]]) -> Vec<f64> {
-    let mut arc = vec![0.0];
-    for w in path.windows(2) {
-        let step = (0..3)
-            .map(|k| (w[1][k] - w[0][k]).abs())
-            .fold(0.0, f64::max);
-        let last = *arc.last().unwrap_or(&0.0);
-        arc.push(last + step);
-    }
-    arc
-}
-
-/// The point of a polyline at fraction `u` of its duration, with a quintic arc-length
-/// profile (starts and stops at rest).
-pub fn polyline_at(path: &[[f64; 3]], arc: &[f64], u: f64) -> [f64; 3] {
-    if path.len() < 2 {
-        return path.first().copied().unwrap_or([0.0; 3]);
-    }
-    let total = *arc.last().unwrap_or(&0.0);
-    let want = super::script::smooth(u) * total;
-    let i = arc.partition_point(|&a| a < want).clamp(1, path.len() - 1);
-    let seg = (arc[i] - arc[i - 1]).max(1e-12);
-    let v = ((want - arc[i - 1]) / seg).clamp(0.0, 1.0);
-    std::array::from_fn(|k| path[i - 1][k] + (path[i][k] - path[i - 1][k]) * v)
-}
-
 /// The progressive-GA planner behind the [`Planner`] trait.
 pub struct ProgressiveGa {
     task: ReachTask,
@@ -558,19 +466,11 @@ pub struct ProgressiveGa {
     /// How often the oscillation test fired.
     pub oscillations: usize,
     rng: ChaCha8Rng,
-    prep: ScriptPlanner,
-    prepared: bool,
-    base: Option<Isometry3<f64>>,
-    targets: Vec<f64>,
-    /// The phase being executed: its path (start first), cumulative joint-space length,
-    /// start time and duration.
-    path: Vec<[f64; 3]>,
-    arc: Vec<f64>,
-    phase_start: f64,
-    phase_duration: f64,
+    stage: ReachStage,
+    /// A newly perceived obstacle stopped the phase in progress: the limb settles where
+    /// it is commanded before the next phase is planned.
+    settle_first: bool,
     phase: usize,
-    done: bool,
-    failed: Option<String>,
     /// Every generation of every phase, in order.
     pub history: Vec<GenerationStat>,
     /// Wall time of each phase's search (s).
@@ -580,19 +480,17 @@ pub struct ProgressiveGa {
 impl ProgressiveGa {
     /// The variable-structure GA (SPEC §5.2).
     pub fn variable_structure(
-        model: &RobotModel,
         task: ReachTask,
         params: GaParams,
         vs: VsParams,
         seed: u64,
     ) -> ProgressiveGa {
-        let mut p = ProgressiveGa::new(model, task, params, seed);
+        let mut p = ProgressiveGa::new(task, params, seed);
         p.vs = Some(vs);
         p
     }
 
-    pub fn new(model: &RobotModel, task: ReachTask, params: GaParams, seed: u64) -> ProgressiveGa {
-        let prep = reach_prep(model, &task);
+    pub fn new(task: ReachTask, params: GaParams, seed: u64) -> ProgressiveGa {
         ProgressiveGa {
             task,
             params,
@@ -601,17 +499,9 @@ impl ProgressiveGa {
             phase_distances: Vec::new(),
             oscillations: 0,
             rng: ChaCha8Rng::seed_from_u64(seed),
-            prep,
-            prepared: false,
-            base: None,
-            targets: Vec::new(),
-            path: Vec::new(),
-            arc: Vec::new(),
-            phase_start: 0.0,
-            phase_duration: 0.0,
+            stage: ReachStage::Prep,
+            settle_first: false,
             phase: 0,
-            done: false,
-            failed: None,
             history: Vec::new(),
             phase_times: Vec::new(),
         }
@@ -619,11 +509,11 @@ impl ProgressiveGa {
 }
 
 impl Planner for ProgressiveGa {
-    fn name(&self) -> &str {
+    fn kind(&self) -> PlannerKind {
         if self.vs.is_some() {
-            "vsga"
+            PlannerKind::Vsga
         } else {
-            "progressive_ga"
+            PlannerKind::ProgressiveGa
         }
     }
 
@@ -682,162 +572,116 @@ impl Planner for ProgressiveGa {
         ]
     }
 
-    /// The goal must be in reach of the moving limb at all: its distance from the hip pitch
-    /// axis at most coxa + thigh + shank + face offset.
+    /// The goal must be in reach of the moving limb at all. A newly perceived obstacle
+    /// stops the phase in progress: the next phase is planned from where the limb is
+    /// commanded, with the obstacle known.
     fn solve(&mut self, problem: &Problem, _termination: &Termination) -> Solution {
-        let m = problem.model;
         self.task.planes = problem.environment.planes().to_vec();
-        // A newly perceived obstacle: stop the path in progress and re-plan from where the
-        // robot is at the next tick.
         let names = |v: &[KnownObstacle]| v.iter().map(|o| o.name.clone()).collect::<Vec<_>>();
-        if names(problem.environment.obstacles()) != names(&self.known) && !self.path.is_empty() {
-            self.path.clear();
-            self.phase_duration = 0.0;
-        }
+        let changed = names(problem.environment.obstacles()) != names(&self.known);
         self.known = problem.environment.obstacles().to_vec();
-        let g = m.limbs[self.task.limb].geom;
-        let hip = problem.start.base * g.hip;
-        let reach = g.coxa + g.thigh + g.shank + m.cup_geom.face_offset;
-        let d = (self.task.target - hip.translation.vector).norm();
-        if d > reach + 0.1 {
-            return Solution {
-                status: Status::Infeasible,
-                detail: format!(
-                    "target {:.3} m from the hip, the limb reaches {:.3} m",
-                    d, reach
-                ),
-            };
+        let mut s = reach::check_reach(&self.task, problem);
+        if changed && self.stage == ReachStage::Reaching && self.phase > 0 {
+            s.restart = true;
+            self.settle_first = true;
         }
-        Solution {
-            status: Status::Exact,
-            detail: "target within the limb's reach; phases are planned as the limb moves".into(),
-        }
+        s
     }
 
-    fn tick(&mut self, model: &RobotModel, obs: &Observation) -> Command {
-        if !self.prepared {
-            let mut cmd = self.prep.tick(model, obs);
-            if cmd.done {
-                self.prepared = true;
-                self.base = cmd.planned_base;
-                self.targets = cmd.worm_targets.clone();
-                self.task.support = support_line(&self.task, obs);
-                cmd.phase = Some("progressive GA: reach".into());
-            }
-            cmd.done = false;
-            return cmd;
+    fn next(&mut self, problem: &Problem, termination: &Termination, report: &mut Report) -> Next {
+        let model = problem.model;
+        let obs = problem.start;
+        if self.stage == ReachStage::Prep {
+            self.stage = ReachStage::Reaching;
+            return Next::Steps(reach::prep_steps(&self.task));
         }
-        let base = self.base.unwrap_or(obs.base);
         let limb = &model.limbs[self.task.limb];
-        let mut cmd = Command {
-            planned_base: Some(base),
-            ..Command::default()
-        };
-        if !self.done && self.failed.is_none() {
-            let elapsed = obs.time - self.phase_start;
-            if !self.path.is_empty() && elapsed < self.phase_duration {
-                // Follow the polyline at the quintic arc-length profile.
-                let at = polyline_at(&self.path, &self.arc, elapsed / self.phase_duration);
-                for (k, &j) in limb.worm.iter().enumerate() {
-                    self.targets[j] = at[k];
-                }
-            } else {
-                if let Some(end) = self.path.last() {
-                    for (k, &j) in limb.worm.iter().enumerate() {
-                        self.targets[j] = end[k];
-                    }
-                }
-                let follow = self.params.follow_deg.to_radians();
-                let caught_up = limb
-                    .worm
-                    .iter()
-                    .all(|&j| (obs.q[j] - self.targets[j]).abs() <= follow);
-                if caught_up {
-                    let face =
-                        kin::cup_face(model, &kin::forward(model, &obs.base, obs.q), limb.cup_link)
-                            .0;
-                    let d = (face - self.task.target).norm();
-                    if d <= self.task.tolerance {
-                        self.done = true;
-                        cmd.phase = Some(format!("target reached: {:.1} mm", d * 1e3));
-                    } else if self.phase >= self.params.max_phases {
-                        self.failed = Some(format!(
-                            "no convergence in {} phases ({:.1} mm left)",
-                            self.phase,
-                            d * 1e3
-                        ));
-                    } else {
-                        let t0 = std::time::Instant::now();
-                        self.phase_distances.push(d);
-                        let mut oscillating = false;
-                        if let Some(v) = &self.vs {
-                            let n = self.phase_distances.len();
-                            if n > v.oscillation_phases
-                                && self.phase_distances[n - 1 - v.oscillation_phases] - d
-                                    < v.oscillation_mm * 1e-3
-                            {
-                                oscillating = true;
-                                self.oscillations += 1;
-                            }
-                        }
-                        let plan = plan_phase_with(
-                            model,
-                            &self.task,
-                            &self.params,
-                            self.vs.as_ref(),
-                            &self.known,
-                            oscillating,
-                            &base,
-                            &self.targets,
-                            self.phase,
-                            &mut self.rng,
-                        );
-                        self.phase_times.push(t0.elapsed().as_secs_f64());
-                        cmd.plan_time = Some(t0.elapsed().as_secs_f64());
-                        cmd.phase = Some(format!(
-                            "GA phase {}: cup {:.1} mm from the target, plan ends {:.1} mm from it{}",
-                            self.phase,
-                            d * 1e3,
-                            plan.distance * 1e3,
-                            if oscillating { "; oscillation detected: elitist model abandoned" } else { "" }
-                        ));
-                        cmd.progress = plan.generations.clone();
-                        self.history.extend(plan.generations);
-                        let start = limb.worm.map(|j| self.targets[j]);
-                        // The planned cup path, for the log.
-                        let mut qp = self.targets.clone();
-                        for &j in &limb.ankle {
-                            qp[j] = 0.0;
-                        }
-                        let mut cup_path = Vec::with_capacity(plan.path.len() + 1);
-                        for cfg in std::iter::once(start).chain(plan.path.iter().copied()) {
-                            for (k, &j) in limb.worm.iter().enumerate() {
-                                qp[j] = cfg[k];
-                            }
-                            cup_path.push(
-                                kin::cup_face(
-                                    model,
-                                    &kin::forward(model, &base, &qp),
-                                    limb.cup_link,
-                                )
-                                .0,
-                            );
-                        }
-                        cmd.cup_path = Some(cup_path);
-                        self.path = std::iter::once(start).chain(plan.path).collect();
-                        self.arc = arc_lengths(&self.path);
-                        // Quintic peak speed is 1.875 × the mean: pick the duration for it.
-                        let total = *self.arc.last().unwrap_or(&0.0);
-                        self.phase_duration = (1.875 * total / self.params.exec_speed).max(0.05);
-                        self.phase_start = obs.time;
-                        self.phase += 1;
-                    }
-                }
+        let here = limb.worm.map(|j| problem.targets[j]);
+        if self.settle_first {
+            self.settle_first = false;
+            let tol = self.params.follow_deg.to_radians();
+            return Next::Steps(vec![reach::settle_here(self.task.limb, here, tol)]);
+        }
+        if self.phase == 0 && self.task.support.is_none() {
+            self.task.support = reach::support_line(&self.task, obs);
+            report.events.push(PlanEvent::ReachStarted {
+                planner: self.kind(),
+            });
+        }
+        let d = reach::measured_distance(model, &self.task, obs);
+        if d <= self.task.tolerance {
+            report.events.push(PlanEvent::TargetReached { distance: d });
+            return Next::Done;
+        }
+        if self.phase >= self.params.max_phases {
+            return Next::Failed(format!(
+                "no convergence in {} phases ({:.1} mm left)",
+                self.phase,
+                d * 1e3
+            ));
+        }
+        if termination.should_stop() {
+            return Next::Failed("stopped before the next GA phase".into());
+        }
+        let t0 = std::time::Instant::now();
+        self.phase_distances.push(d);
+        let mut oscillating = false;
+        if let Some(v) = &self.vs {
+            let n = self.phase_distances.len();
+            if n > v.oscillation_phases
+                && self.phase_distances[n - 1 - v.oscillation_phases] - d < v.oscillation_mm * 1e-3
+            {
+                oscillating = true;
+                self.oscillations += 1;
+                report.events.push(PlanEvent::Oscillation {
+                    phase: self.phase,
+                    elitism_abandoned: v.abandon_elitism,
+                });
             }
         }
-        cmd.worm_targets = self.targets.clone();
-        cmd.done = self.done;
-        cmd.failed = self.failed.clone();
-        cmd
+        let base = problem.plan_base;
+        let plan = plan_phase_with(
+            model,
+            &self.task,
+            &self.params,
+            self.vs.as_ref(),
+            &self.known,
+            oscillating,
+            &base,
+            problem.targets,
+            self.phase,
+            &mut self.rng,
+        );
+        let took = t0.elapsed().as_secs_f64();
+        self.phase_times.push(took);
+        report.plan_time = Some(took);
+        report.events.push(PlanEvent::GaPhase {
+            phase: self.phase,
+            distance: d,
+            plan_distance: plan.distance,
+        });
+        report
+            .telemetry
+            .extend(plan.generations.iter().cloned().map(Telemetry::Generation));
+        self.history.extend(plan.generations);
+        let path: Vec<[f64; 3]> = std::iter::once(here).chain(plan.path).collect();
+        report.telemetry.push(Telemetry::CupPath(reach::cup_path(
+            model,
+            &self.task,
+            &base,
+            problem.targets,
+            &path,
+        )));
+        self.phase += 1;
+        let line = Polyline::at_peak_speed(path, self.params.exec_speed, 0.05);
+        Next::Steps(vec![Step::Swing {
+            limb: self.task.limb,
+            path: SwingPath::Joints(LimbPath::Polyline(line)),
+            settle: Some(Settle {
+                tolerance: self.params.follow_deg.to_radians(),
+                timeout: None,
+            }),
+            approach: None,
+        }])
     }
 }

@@ -12,13 +12,13 @@
 //! stays within the balance margin (ours, SPEC §2). An edge is valid when every
 //! configuration along it at `resolution` is.
 
-use super::progressive_ga::{
-    arc_lengths, polyline_at, reach_prep, support_line, ReachTask, SURFACE_CLEARANCE,
+use super::reach::{self, ReachStage, ReachTask, SURFACE_CLEARANCE};
+use super::step::{LimbPath, Polyline, Settle, Step, SwingPath};
+use super::{
+    Next, Param, PlanEvent, Planner, PlannerKind, Problem, Report, Solution, Telemetry, Termination,
 };
-use super::script::ScriptPlanner;
-use super::{Command, Observation, Param, Planner, Problem, Solution, Status, Termination};
 use crate::kin;
-use crate::kin::check::{Checker, Environment, KnownObstacle};
+use crate::kin::check::KnownObstacle;
 use crate::model::RobotModel;
 use nalgebra::{Isometry3, Point3};
 use rand::{Rng, SeedableRng};
@@ -202,42 +202,30 @@ pub struct RrtConnect {
     task: ReachTask,
     params: RrtParams,
     rng: ChaCha8Rng,
-    prep: ScriptPlanner,
-    prepared: bool,
-    base: Option<Isometry3<f64>>,
-    targets: Vec<f64>,
+    stage: ReachStage,
     known: Vec<KnownObstacle>,
+    /// A path is to be searched at the next call (the first, or after a new obstacle).
     replan: bool,
-    path: Vec<Q>,
-    arc: Vec<f64>,
-    start_time: f64,
-    duration: f64,
-    done: bool,
-    failed: Option<String>,
     /// Wall time of each search (s) and the found paths' lengths (rad).
     pub plan_times: Vec<f64>,
     pub path_lengths: Vec<f64>,
 }
 
+/// s the limb may take to catch up with the end of its path.
+pub const SETTLE_TIMEOUT: f64 = 2.0;
+
+/// deg: the limb has caught up with its path's end within this.
+pub const SETTLE_DEG: f64 = 0.5;
+
 impl RrtConnect {
-    pub fn new(model: &RobotModel, task: ReachTask, params: RrtParams, seed: u64) -> RrtConnect {
-        let prep = reach_prep(model, &task);
+    pub fn new(task: ReachTask, params: RrtParams, seed: u64) -> RrtConnect {
         RrtConnect {
             task,
             params,
             rng: ChaCha8Rng::seed_from_u64(seed),
-            prep,
-            prepared: false,
-            base: None,
-            targets: Vec::new(),
+            stage: ReachStage::Prep,
             known: Vec::new(),
             replan: false,
-            path: Vec::new(),
-            arc: Vec::new(),
-            start_time: 0.0,
-            duration: 0.0,
-            done: false,
-            failed: None,
             plan_times: Vec::new(),
             path_lengths: Vec::new(),
         }
@@ -277,14 +265,14 @@ impl RrtConnect {
         out
     }
 
-    fn plan(&mut self, model: &RobotModel) -> Result<(), String> {
-        let t0 = std::time::Instant::now();
-        let base = self.base.ok_or("no body pose")?;
+    /// A path from where the limb is commanded to the goal, shortcut.
+    fn plan(&mut self, problem: &Problem, term: &Termination) -> Result<Vec<Q>, String> {
+        let model = problem.model;
+        let base = problem.plan_base;
         let limb = &model.limbs[self.task.limb];
-        let start: Q = limb.worm.map(|j| self.targets[j]);
-        let checker = Checker::new(model);
-        let env = Environment::new(self.task.planes.clone(), self.known.clone());
-        let mut q = self.targets.clone();
+        let start: Q = limb.worm.map(|j| problem.targets[j]);
+        let (checker, env) = (problem.checker, problem.environment);
+        let mut q = problem.targets.to_vec();
         for &j in &limb.ankle {
             q[j] = 0.0;
         }
@@ -297,12 +285,12 @@ impl RrtConnect {
                 qq[j] = *v;
             }
             let poses = kin::forward(model, &base, &qq);
-            let r = checker.check_poses(&poses, &qq, &env);
+            let r = checker.check_poses(&poses, &qq, env);
             if !r.valid() || r.clearance.is_some_and(|c| c.distance < clearance) {
                 return false;
             }
             let face = kin::cup_face(model, &poses, limb.cup_link).0;
-            let floor_ok = task.planes.iter().all(|(n, pt)| {
+            let floor_ok = env.planes().iter().all(|(n, pt)| {
                 let h = (face - pt).dot(n);
                 h >= SURFACE_CLEARANCE.min((start_face - pt).dot(n) - 1e-4)
             });
@@ -325,29 +313,29 @@ impl RrtConnect {
         else {
             return Err("no valid goal configuration (leg IK of the target)".into());
         };
-        let term = Termination::after(std::time::Duration::from_secs(5));
         let p = self.params;
-        let path = rrt_connect(start, goal, (lo, hi), &valid, &p, &mut self.rng, &term)
-            .ok_or_else(|| format!("no path in {} iterations", p.max_iterations))?;
-        let path = shortcut(
+        let path = rrt_connect(start, goal, (lo, hi), &valid, &p, &mut self.rng, term).ok_or_else(
+            || {
+                if term.should_stop() {
+                    "the planning budget ran out".to_string()
+                } else {
+                    format!("no path in {} iterations", p.max_iterations)
+                }
+            },
+        )?;
+        Ok(shortcut(
             path,
             p.shortcut_iterations,
             p.resolution,
             &valid,
             &mut self.rng,
-        );
-        self.path_lengths.push(path_length(&path));
-        self.arc = arc_lengths(&path);
-        self.duration = (1.875 * self.arc.last().copied().unwrap_or(0.0) / p.exec_speed).max(0.05);
-        self.path = path;
-        self.plan_times.push(t0.elapsed().as_secs_f64());
-        Ok(())
+        ))
     }
 }
 
 impl Planner for RrtConnect {
-    fn name(&self) -> &str {
-        "rrt_connect"
+    fn kind(&self) -> PlannerKind {
+        PlannerKind::RrtConnect
     }
 
     fn params(&self) -> Vec<Param> {
@@ -377,119 +365,75 @@ impl Planner for RrtConnect {
         ]
     }
 
-    /// Checks the target is within the limb's reach; a newly perceived obstacle makes the
-    /// executor re-plan from where the limb is commanded.
+    /// Checks the target is within the limb's reach; a newly perceived obstacle makes it
+    /// re-plan from where the limb is commanded.
     fn solve(&mut self, problem: &Problem, _termination: &Termination) -> Solution {
         self.task.planes = problem.environment.planes().to_vec();
         let names = |v: &[KnownObstacle]| v.iter().map(|o| o.name.clone()).collect::<Vec<_>>();
-        if names(problem.environment.obstacles()) != names(&self.known) {
-            self.replan = true;
-        }
+        let changed = names(problem.environment.obstacles()) != names(&self.known);
         self.known = problem.environment.obstacles().to_vec();
-        let m = problem.model;
-        let g = m.limbs[self.task.limb].geom;
-        let hip = problem.start.base * g.hip;
-        let reach = g.coxa + g.thigh + g.shank + m.cup_geom.face_offset;
-        let d = (self.task.target - hip.translation.vector).norm();
-        if d > reach + 0.1 {
-            return Solution {
-                status: Status::Infeasible,
-                detail: format!("target {d:.3} m from the hip, the limb reaches {reach:.3} m"),
-            };
+        let mut s = reach::check_reach(&self.task, problem);
+        if changed && self.stage == ReachStage::Reaching && !self.plan_times.is_empty() {
+            self.replan = true;
+            s.restart = true;
         }
-        Solution {
-            status: Status::Exact,
-            detail: "target within reach; the path is searched once the limb is free".into(),
-        }
+        s
     }
 
-    fn tick(&mut self, model: &RobotModel, obs: &Observation) -> Command {
-        if !self.prepared {
-            let mut cmd = self.prep.tick(model, obs);
-            if cmd.done {
-                self.prepared = true;
-                self.base = cmd.planned_base;
-                self.targets = cmd.worm_targets.clone();
-                self.task.support = support_line(&self.task, obs);
-                self.replan = true;
-                cmd.phase = Some("RRT-Connect: reach".into());
-            }
-            cmd.done = false;
-            return cmd;
+    fn next(&mut self, problem: &Problem, termination: &Termination, report: &mut Report) -> Next {
+        let model = problem.model;
+        let obs = problem.start;
+        if self.stage == ReachStage::Prep {
+            self.stage = ReachStage::Reaching;
+            self.replan = true;
+            return Next::Steps(reach::prep_steps(&self.task));
         }
-        let mut cmd = Command {
-            planned_base: self.base,
-            ..Command::default()
+        if self.plan_times.is_empty() && self.task.support.is_none() {
+            self.task.support = reach::support_line(&self.task, obs);
+            report.events.push(PlanEvent::ReachStarted {
+                planner: self.kind(),
+            });
+        }
+        if !self.replan {
+            let d = reach::measured_distance(model, &self.task, obs);
+            if d <= self.task.tolerance {
+                report.events.push(PlanEvent::TargetReached { distance: d });
+                return Next::Done;
+            }
+            return Next::Failed(format!("the path ends {:.1} mm from the target", d * 1e3));
+        }
+        self.replan = false;
+        let t0 = std::time::Instant::now();
+        let path = match self.plan(problem, termination) {
+            Ok(p) => p,
+            Err(e) => return Next::Failed(format!("RRT-Connect: {e}")),
         };
-        let limb = &model.limbs[self.task.limb];
-        if !self.done && self.failed.is_none() {
-            if self.replan {
-                self.replan = false;
-                match self.plan(model) {
-                    Ok(()) => {
-                        self.start_time = obs.time;
-                        cmd.plan_time = self.plan_times.last().copied();
-                        cmd.phase = Some(format!(
-                            "RRT-Connect: path of {} waypoints, {:.2} rad, found in {:.1} ms",
-                            self.path.len(),
-                            self.path_lengths.last().copied().unwrap_or(0.0),
-                            1e3 * self.plan_times.last().copied().unwrap_or(0.0)
-                        ));
-                        let base = self.base.unwrap_or(obs.base);
-                        let mut qp = self.targets.clone();
-                        for &j in &limb.ankle {
-                            qp[j] = 0.0;
-                        }
-                        cmd.cup_path = Some(
-                            self.path
-                                .iter()
-                                .map(|c| {
-                                    for (&j, v) in limb.worm.iter().zip(c) {
-                                        qp[j] = *v;
-                                    }
-                                    kin::cup_face(
-                                        model,
-                                        &kin::forward(model, &base, &qp),
-                                        limb.cup_link,
-                                    )
-                                    .0
-                                })
-                                .collect(),
-                        );
-                    }
-                    Err(e) => self.failed = Some(format!("RRT-Connect: {e}")),
-                }
-            }
-            if !self.path.is_empty() {
-                let u = ((obs.time - self.start_time) / self.duration).min(1.0);
-                let at = polyline_at(&self.path, &self.arc, u);
-                for (k, &j) in limb.worm.iter().enumerate() {
-                    self.targets[j] = at[k];
-                }
-                let caught_up = limb
-                    .worm
-                    .iter()
-                    .enumerate()
-                    .all(|(k, &j)| (obs.q[j] - at[k]).abs() <= 0.5f64.to_radians());
-                if u >= 1.0 && caught_up {
-                    let face =
-                        kin::cup_face(model, &kin::forward(model, &obs.base, obs.q), limb.cup_link)
-                            .0;
-                    let d = (face - self.task.target).norm();
-                    if d <= self.task.tolerance {
-                        self.done = true;
-                        cmd.phase = Some(format!("target reached: {:.1} mm", d * 1e3));
-                    } else if obs.time - self.start_time > self.duration + 2.0 {
-                        self.failed =
-                            Some(format!("the path ends {:.1} mm from the target", d * 1e3));
-                    }
-                }
-            }
-        }
-        cmd.worm_targets = self.targets.clone();
-        cmd.done = self.done;
-        cmd.failed = self.failed.clone();
-        cmd
+        let took = t0.elapsed().as_secs_f64();
+        self.plan_times.push(took);
+        self.path_lengths.push(path_length(&path));
+        report.plan_time = Some(took);
+        report.events.push(PlanEvent::PathFound {
+            waypoints: path.len(),
+            length: path_length(&path),
+            millis: took * 1e3,
+        });
+        report.telemetry.push(Telemetry::CupPath(reach::cup_path(
+            model,
+            &self.task,
+            &problem.plan_base,
+            problem.targets,
+            &path,
+        )));
+        let line = Polyline::at_peak_speed(path, self.params.exec_speed, 0.05);
+        Next::Steps(vec![Step::Swing {
+            limb: self.task.limb,
+            path: SwingPath::Joints(LimbPath::Polyline(line)),
+            settle: Some(Settle {
+                tolerance: SETTLE_DEG.to_radians(),
+                timeout: Some(SETTLE_TIMEOUT),
+            }),
+            approach: None,
+        }])
     }
 }
 

@@ -8,10 +8,12 @@ pub mod inspect;
 pub mod messages;
 
 use crate::model::{RobotModel, ShapeKind};
-use crate::runner::{RunObserver, Tick};
-use crate::scenario::{ObstacleShape, Scenario};
-use crate::sim::{CupState, Event, EventKind, Sim};
+use crate::plan::Telemetry;
+use crate::run::{Event, EventKind, RunObserver, Snapshot, WorldInfo};
+use crate::scenario::{ObstacleShape, ObstacleSpec, Scenario};
+use crate::sim::SimEvent;
 use crate::verdict::{Metrics, Status, Verdict};
+use crate::world::CupMode;
 use foxglove::*;
 use messages::*;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
@@ -65,7 +67,7 @@ pub struct Recorder {
     sequence: u32,
     /// Command line, for the metadata record.
     command_line: String,
-    cup_states: Vec<&'static str>,
+    cup_states: Vec<CupMode>,
     obstacles_shown: Vec<bool>,
     error: Option<String>,
 }
@@ -256,6 +258,7 @@ fn schema_of<T: schemars::JsonSchema>() -> Vec<u8> {
 /// Colours of the scene.
 mod colour {
     use super::Color;
+    use crate::world::CupMode;
     pub const FLOOR: Color = Color {
         r: 0.55,
         g: 0.57,
@@ -286,21 +289,21 @@ mod colour {
         b: 0.6,
         a: 0.8,
     };
-    pub fn cup(state: &str) -> Color {
+    pub fn cup(state: CupMode) -> Color {
         match state {
-            "attached" => Color {
+            CupMode::Attached => Color {
                 r: 0.1,
                 g: 0.75,
                 b: 0.2,
                 a: 1.0,
             },
-            "armed" | "attaching" => Color {
+            CupMode::Armed | CupMode::Attaching => Color {
                 r: 0.95,
                 g: 0.8,
                 b: 0.1,
                 a: 1.0,
             },
-            "lost" => Color {
+            CupMode::Lost => Color {
                 r: 0.9,
                 g: 0.1,
                 b: 0.1,
@@ -369,16 +372,13 @@ fn link_entity(model: &RobotModel, link: usize, t: Time, color: Color) -> SceneE
     e
 }
 
-fn obstacle_entity(sim: &Sim, oi: usize, t: f64) -> SceneEntity {
-    let o = &sim.obstacles[oi];
-    let pose = o.pose_at(t);
+fn obstacle_entity(s: &ObstacleSpec, pose: &Isometry3<f64>, t: f64) -> SceneEntity {
     let mut e = SceneEntity::new(
         Time::from_secs(t),
         "world",
-        &format!("obstacle/{}", o.spec.name),
+        &format!("obstacle/{}", s.name),
         false,
     );
-    let s = &o.spec;
     let kind = match s.shape {
         ObstacleShape::Sphere => ShapeKind::Sphere {
             radius: s.radius.unwrap_or(0.0),
@@ -394,7 +394,7 @@ fn obstacle_entity(sim: &Sim, oi: usize, t: f64) -> SceneEntity {
             }
         }
     };
-    add_shape(&mut e, &kind, &pose, colour::OBSTACLE);
+    add_shape(&mut e, &kind, pose, colour::OBSTACLE);
     e
 }
 
@@ -403,7 +403,14 @@ fn finite(v: &[f64]) -> bool {
 }
 
 impl RunObserver for Recorder {
-    fn start(&mut self, model: &RobotModel, sc: &Scenario, sim: &Sim, seed: u64) {
+    fn start(
+        &mut self,
+        model: &RobotModel,
+        sc: &Scenario,
+        world: &WorldInfo,
+        first: &Snapshot,
+        seed: u64,
+    ) {
         match self.setup() {
             Ok(c) => self.ch = Some(c),
             Err(e) => return self.fail(e),
@@ -473,7 +480,7 @@ impl RunObserver for Recorder {
         // The static scene: floor, wall, every robot link's collision shapes.
         let t0 = Time::from_secs(0.0);
         let mut entities = Vec::new();
-        for s in &sim.surfaces {
+        for s in &world.surfaces {
             let mut e = SceneEntity::new(t0, "world", &format!("surface/{}", s.name), false);
             let (pose, size, col) = if s.name == "floor" {
                 (
@@ -498,7 +505,7 @@ impl RunObserver for Recorder {
             });
             entities.push(e);
         }
-        self.cup_states = sim.cups.iter().map(|c| c.state.name()).collect();
+        self.cup_states = first.cups.iter().map(|c| c.mode).collect();
         for li in 0..model.links.len() {
             if model.links[li].collision.is_empty() {
                 continue;
@@ -518,19 +525,19 @@ impl RunObserver for Recorder {
                 entities,
             },
         );
-        self.obstacles_shown = vec![false; sim.obstacles.len()];
+        self.obstacles_shown = vec![false; world.obstacles.len()];
     }
 
-    fn tick(&mut self, tick: &Tick) {
+    fn tick(&mut self, model: &RobotModel, tick: &Snapshot) {
         let Some(ch) = self
             .channels()
             .map(|c| (c.tf, c.joint_states, c.cups, c.clearance, c.scene, c.plan))
         else {
             return;
         };
-        let (model, sim, t) = (tick.model, tick.sim, tick.time);
+        let t = tick.time;
         let ts = Time::from_secs(t);
-        let poses = sim.link_poses();
+        let poses = tick.link_poses;
         let ok = poses.iter().all(|p| {
             finite(p.translation.vector.as_slice()) && finite(p.rotation.coords.as_slice())
         });
@@ -553,15 +560,13 @@ impl RunObserver for Recorder {
             }
             self.write(ch.0, t, &FrameTransforms { transforms });
         }
-        let readings: Vec<_> = (0..model.joints.len())
-            .map(|j| sim.joint(model, j))
-            .collect();
+        let readings = tick.joints;
         let js = JointStates {
             timestamp: ts,
             name: model.joints.iter().map(|j| j.name.clone()).collect(),
             position: readings.iter().map(|r| q7(r.q)).collect(),
             velocity: readings.iter().map(|r| q7(r.qd)).collect(),
-            target: sim.servos.iter().map(|s| q7(s.setpoint)).collect(),
+            target: tick.setpoints.iter().map(|s| q7(*s)).collect(),
             torque: readings.iter().map(|r| q7(r.torque)).collect(),
         };
         if finite(&js.position) && finite(&js.velocity) && finite(&js.torque) {
@@ -570,19 +575,13 @@ impl RunObserver for Recorder {
         let p = model.cup;
         let cups = Cups {
             timestamp: ts,
-            cups: sim
+            cups: tick
                 .cups
                 .iter()
                 .map(|c| CupMessage {
                     limb: c.limb.clone(),
-                    state: c.state.name().to_string(),
-                    surface: match c.state {
-                        CupState::Attached { surface, .. }
-                        | CupState::Attaching { surface, .. } => {
-                            Some(sim.surfaces[surface].name.clone())
-                        }
-                        _ => None,
-                    },
+                    state: c.mode.name().to_string(),
+                    surface: c.surface.clone(),
                     pull: q7(c.load.pull),
                     press: q7(c.load.press),
                     shear: q7(c.load.shear),
@@ -600,12 +599,12 @@ impl RunObserver for Recorder {
         {
             self.write(ch.2, t, &cups);
         }
-        let clearance = match sim.clearance(model) {
-            Some((d, link, o)) => Clearance {
+        let clearance = match tick.clearance {
+            Some(c) => Clearance {
                 timestamp: ts,
-                min_distance: Some(q7(d)),
-                link: Some(model.links[link].name.clone()),
-                obstacle: Some(sim.obstacles[o].spec.name.clone()),
+                min_distance: Some(q7(c.distance)),
+                link: Some(model.links[c.link].name.clone()),
+                obstacle: tick.obstacles.get(c.obstacle).map(|o| o.spec.name.clone()),
             },
             None => Clearance {
                 timestamp: ts,
@@ -622,8 +621,8 @@ impl RunObserver for Recorder {
             deletions: Vec::new(),
             entities: Vec::new(),
         };
-        for (li, c) in sim.cups.iter().enumerate() {
-            let state = c.state.name();
+        for (li, c) in tick.cups.iter().enumerate() {
+            let state = c.mode;
             if self.cup_states.get(li) != Some(&state) {
                 self.cup_states[li] = state;
                 update.entities.push(link_entity(
@@ -634,16 +633,21 @@ impl RunObserver for Recorder {
                 ));
             }
         }
-        for oi in 0..sim.obstacles.len() {
-            let present = sim.obstacles[oi].body.is_some();
-            let moving = !sim.obstacles[oi].spec.path.is_empty();
+        for o in tick.obstacles {
+            let oi = o.index;
+            if self.obstacles_shown.len() <= oi {
+                self.obstacles_shown.resize(oi + 1, false);
+            }
+            let spec = &o.spec;
+            let present = o.present;
+            let moving = !spec.path.is_empty();
             if present && (!self.obstacles_shown[oi] || moving) {
-                update.entities.push(obstacle_entity(sim, oi, t));
+                update.entities.push(obstacle_entity(spec, &o.pose, t));
             } else if !present && self.obstacles_shown[oi] {
                 update.deletions.push(SceneEntityDeletion {
                     timestamp: ts,
                     kind: 0,
-                    id: format!("obstacle/{}", sim.obstacles[oi].spec.name),
+                    id: format!("obstacle/{}", spec.name),
                 });
             }
             self.obstacles_shown[oi] = present;
@@ -651,7 +655,7 @@ impl RunObserver for Recorder {
         if !update.entities.is_empty() || !update.deletions.is_empty() {
             self.write(ch.4, t, &update);
         }
-        if let Some(pb) = &tick.command.planned_base {
+        if let Some(pb) = &tick.output.planned_base {
             self.write(
                 ch.5,
                 t,
@@ -662,75 +666,79 @@ impl RunObserver for Recorder {
                 },
             );
         }
-        let Some((cup_path_ch, planner_ch)) = self.channels().map(|c| (c.cup_path, c.planner))
+        let Some((cup_path_ch, planner_ch, comp_ch, obj_ch)) = self
+            .channels()
+            .map(|c| (c.cup_path, c.planner, c.compliance, c.objective))
         else {
             return;
         };
-        if let Some(path) = &tick.command.cup_path {
-            let poses = path
-                .iter()
-                .map(|p| {
-                    (&Isometry3::from_parts(Translation3::from(*p), UnitQuaternion::identity()))
-                        .into()
-                })
-                .collect();
-            self.write(
-                cup_path_ch,
-                t,
-                &PosesInFrame {
-                    timestamp: ts,
-                    frame_id: "world".into(),
-                    poses,
-                },
-            );
-        }
-        for g in &tick.command.progress {
-            self.write(planner_ch, t, g);
-        }
-        let Some((comp_ch, obj_ch)) = self.channels().map(|c| (c.compliance, c.objective)) else {
-            return;
-        };
-        if let Some(c) = &tick.command.compliance {
-            let r = |x: f64| (x * 1e9).round() / 1e9;
-            self.write(
-                comp_ch,
-                t,
-                &ComplianceMessage {
-                    timestamp: ts,
-                    torque: c.torque.map(r),
-                    force: c.force.map(r),
-                    fired: c
-                        .fired
+        for item in &tick.output.report.telemetry {
+            match item {
+                Telemetry::CupPath(path) => {
+                    let poses = path
                         .iter()
-                        .map(|(rule, strength)| FiredRule {
-                            rule: rule.clone(),
-                            strength: r(*strength),
+                        .map(|p| {
+                            (&Isometry3::from_parts(
+                                Translation3::from(*p),
+                                UnitQuaternion::identity(),
+                            ))
+                                .into()
                         })
-                        .collect(),
-                    dtheta: c.dtheta.map(r),
-                    dq: c.dq.map(r),
-                },
-            );
-        }
-        if let Some(o) = &tick.command.objective {
-            let q = o.base.rotation.quaternion();
-            let v = o.base.translation.vector;
-            self.write(
-                obj_ch,
-                t,
-                &ObjectiveMessage {
-                    timestamp: ts,
-                    base_position: [v.x, v.y, v.z],
-                    base_orientation: [q.i, q.j, q.k, q.w],
-                    name: tick.model.joints.iter().map(|j| j.name.clone()).collect(),
-                    position: o.q.clone(),
-                    fitness: o.fitness,
-                    collision: o.collision,
-                    distance: o.distance,
-                    tilt_deg: o.tilt.to_degrees(),
-                    balance: o.balance,
-                },
-            );
+                        .collect();
+                    self.write(
+                        cup_path_ch,
+                        t,
+                        &PosesInFrame {
+                            timestamp: ts,
+                            frame_id: "world".into(),
+                            poses,
+                        },
+                    );
+                }
+                Telemetry::Generation(g) => self.write(planner_ch, t, g),
+                Telemetry::Compliance(c) => {
+                    let r = |x: f64| (x * 1e9).round() / 1e9;
+                    self.write(
+                        comp_ch,
+                        t,
+                        &ComplianceMessage {
+                            timestamp: ts,
+                            torque: c.torque.map(r),
+                            force: c.force.map(r),
+                            fired: c
+                                .fired
+                                .iter()
+                                .map(|(rule, strength)| FiredRule {
+                                    rule: rule.clone(),
+                                    strength: r(*strength),
+                                })
+                                .collect(),
+                            dtheta: c.dtheta.map(r),
+                            dq: c.dq.map(r),
+                        },
+                    );
+                }
+                Telemetry::Objective(o) => {
+                    let q = o.base.rotation.quaternion();
+                    let v = o.base.translation.vector;
+                    self.write(
+                        obj_ch,
+                        t,
+                        &ObjectiveMessage {
+                            timestamp: ts,
+                            base_position: [v.x, v.y, v.z],
+                            base_orientation: [q.i, q.j, q.k, q.w],
+                            name: model.joints.iter().map(|j| j.name.clone()).collect(),
+                            position: o.q.clone(),
+                            fitness: o.fitness,
+                            collision: o.collision,
+                            distance: o.distance,
+                            tilt_deg: o.tilt.to_degrees(),
+                            balance: o.balance,
+                        },
+                    );
+                }
+            }
         }
     }
 
@@ -739,8 +747,10 @@ impl RunObserver for Recorder {
             return;
         };
         let level = match &e.kind {
-            EventKind::CupLost { .. } | EventKind::WormStalled { .. } => level::WARNING,
-            EventKind::PhysicsDiverged { .. } => level::ERROR,
+            EventKind::Sim(SimEvent::CupLost { .. } | SimEvent::WormStalled { .. }) => {
+                level::WARNING
+            }
+            EventKind::Sim(SimEvent::PhysicsDiverged { .. }) => level::ERROR,
             _ => level::INFO,
         };
         self.write(

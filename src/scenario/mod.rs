@@ -2,7 +2,7 @@
 //! obstacle schedule and the pass/fail criteria. Parsed strictly, validated, then
 //! immutable.
 
-use crate::error::{read_text, BadInput, Result};
+use crate::error::{read_text, toml_error, BadInput, Result};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -210,6 +210,10 @@ pub struct TaskSpec {
     /// planned by the paper's Method A.
     #[serde(default = "default_planner")]
     pub planner: String,
+    /// s of wall time one search (a solve, a first grade, a re-plan) may take before its
+    /// termination condition stops it.
+    #[serde(default = "default_plan_budget")]
+    pub plan_budget: f64,
     #[serde(default)]
     pub step: Vec<Step>,
     /// The reach task of the GA planners.
@@ -387,22 +391,22 @@ pub struct Criteria {
     /// These cups must never let go.
     pub cups_held: Option<Vec<String>>,
     /// No cup may let go.
-    pub no_cup_lost: Option<bool>,
+    pub no_cup_lost: Option<Check>,
     /// At least one cup must let go (a scenario built to overload or peel a cup).
-    pub expect_cup_lost: Option<bool>,
+    pub expect_cup_lost: Option<Check>,
     pub cup_at: Option<Vec<CupAt>>,
     /// The scripted task must finish within the duration.
-    pub task_complete: Option<bool>,
+    pub task_complete: Option<Check>,
     /// Every obstacle spawns and vanishes within one physics step of its schedule.
-    pub obstacles_on_schedule: Option<bool>,
+    pub obstacles_on_schedule: Option<Check>,
     /// No worm joint stalls.
-    pub no_stall: Option<bool>,
+    pub no_stall: Option<Check>,
     /// `limb`'s cup face comes within `tolerance` of `target` during the run.
     pub cup_reaches: Option<CupReach>,
     /// No worm joint goes past a limit (by more than 0.1°).
-    pub no_joint_limit: Option<bool>,
+    pub no_joint_limit: Option<Check>,
     /// The robot never touches an obstacle.
-    pub no_collision: Option<bool>,
+    pub no_collision: Option<Check>,
     /// m: the robot keeps at least this clearance from every obstacle all run.
     pub min_clearance: Option<f64>,
     /// m: every link but the cups keeps at least this from the floor and the wall all run
@@ -431,15 +435,35 @@ pub struct CupReach {
     pub tolerance: f64,
 }
 
+/// A criterion that is either judged or left out: `true` in the file. `false` would judge
+/// nothing (a run could pass without the check being made), so it is bad input: the
+/// TOML parser names its line and key.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(try_from = "bool")]
+pub struct Check;
+
+impl TryFrom<bool> for Check {
+    type Error = &'static str;
+    fn try_from(v: bool) -> std::result::Result<Check, Self::Error> {
+        if v {
+            Ok(Check)
+        } else {
+            Err("`false` would judge nothing: set it to `true`, or leave the criterion out")
+        }
+    }
+}
+
 impl Criteria {
-    fn count(&self) -> usize {
+    /// How many criteria the table judges (an empty list judges nothing).
+    pub fn count(&self) -> usize {
+        let listed = |v: &Option<Vec<_>>| v.as_ref().is_some_and(|l: &Vec<_>| !l.is_empty());
         [
             self.max_body_drift.is_some(),
             self.max_tracking_error_deg.is_some(),
-            self.cups_held.is_some(),
+            self.cups_held.as_ref().is_some_and(|l| !l.is_empty()),
             self.no_cup_lost.is_some(),
             self.expect_cup_lost.is_some(),
-            self.cup_at.is_some(),
+            self.cup_at.as_ref().is_some_and(|l| !l.is_empty()),
             self.task_complete.is_some(),
             self.obstacles_on_schedule.is_some(),
             self.no_stall.is_some(),
@@ -448,7 +472,7 @@ impl Criteria {
             self.no_collision.is_some(),
             self.min_clearance.is_some(),
             self.surface_clearance.is_some(),
-            self.cup_on.is_some(),
+            listed(&self.cup_on),
         ]
         .iter()
         .filter(|b| **b)
@@ -721,23 +745,6 @@ impl Scenario {
 }
 
 /// Turns a TOML syntax or type error into bad input naming the line and key.
-pub fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> crate::error::Error {
-    let line = e.span().map(|s| line_of(text, s.start));
-    let loc = match line {
-        Some(l) => format!("line {l}"),
-        None => String::new(),
-    };
-    BadInput::new(path, loc, e.message().trim().to_string()).into()
-}
-
-fn line_of(text: &str, byte: usize) -> usize {
-    text[..byte.min(text.len())]
-        .bytes()
-        .filter(|b| *b == b'\n')
-        .count()
-        + 1
-}
-
 struct Validator<'a> {
     path: &'a Path,
     text: &'a str,
@@ -1237,7 +1244,7 @@ impl Validator<'_> {
                 self.finite(&format!("criteria.cup_reaches.target[{i}]"), *v)?;
             }
         }
-        if c.no_cup_lost == Some(true) && c.expect_cup_lost == Some(true) {
+        if c.no_cup_lost.is_some() && c.expect_cup_lost.is_some() {
             return Err(self.bad(
                 "criteria.expect_cup_lost",
                 "contradicts criteria.no_cup_lost: no run could pass",
@@ -1346,6 +1353,10 @@ fn default_iterations() -> usize {
 fn default_latency() -> f64 {
     0.1
 }
+fn default_plan_budget() -> f64 {
+    5.0
+}
+
 fn default_planner() -> String {
     "script".into()
 }

@@ -1,6 +1,7 @@
 //! Suction cups: states, surfaces, and the holding limits read off the cup's fixed joint.
 
 use crate::model::CupParams;
+use crate::world::CupMode;
 use nalgebra::Vector3;
 use rapier3d::prelude::{ImpulseJointHandle, RigidBodyHandle};
 
@@ -57,14 +58,29 @@ pub enum CupState {
 }
 
 impl CupState {
-    pub fn name(&self) -> &'static str {
+    /// The state without its physics handles.
+    pub fn mode(&self) -> CupMode {
         match self {
-            CupState::Free => "free",
-            CupState::Armed => "armed",
-            CupState::Attaching { .. } => "attaching",
-            CupState::Attached { .. } => "attached",
-            CupState::Lost => "lost",
+            CupState::Free => CupMode::Free,
+            CupState::Armed => CupMode::Armed,
+            CupState::Attaching { .. } => CupMode::Attaching,
+            CupState::Attached { .. } => CupMode::Attached,
+            CupState::Lost => CupMode::Lost,
         }
+    }
+
+    /// The surface it holds on or is attaching to.
+    pub fn surface(&self) -> Option<usize> {
+        match self {
+            CupState::Attaching { surface, .. } | CupState::Attached { surface, .. } => {
+                Some(*surface)
+            }
+            _ => None,
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        self.mode().name()
     }
 }
 

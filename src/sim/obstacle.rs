@@ -1,7 +1,7 @@
 //! Sudden obstacles: real rapier bodies spawned and removed on the scenario's schedule.
 
-use super::convert::pose_to_glam;
 use super::groups;
+use crate::kin::convert::pose_to_glam;
 use crate::scenario::{ObstacleShape, ObstacleSpec};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;

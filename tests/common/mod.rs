@@ -25,9 +25,9 @@ pub fn run_seeds(
     m: &trilimb::model::RobotModel,
     sc: &trilimb::scenario::Scenario,
     seeds: &[u64],
-) -> Vec<trilimb::runner::RunResult> {
-    use trilimb::runner::{run, RunOptions};
-    let mut out: Vec<Option<trilimb::runner::RunResult>> = (0..seeds.len()).map(|_| None).collect();
+) -> Vec<trilimb::run::RunResult> {
+    use trilimb::run::{run, RunOptions};
+    let mut out: Vec<Option<trilimb::run::RunResult>> = (0..seeds.len()).map(|_| None).collect();
     std::thread::scope(|s| {
         for (chunk, slots) in seeds
             .chunks(seeds.len().div_ceil(2))

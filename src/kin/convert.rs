@@ -1,8 +1,8 @@
 //! Conversions between trilimb's nalgebra (f64) types and rapier's glam (f32) types.
-//! The physics edge is the only place they meet.
+//! The geometry edge (parry and the physics) is the only place they meet.
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
-use rapier3d::math::{Pose, Rotation, Vector};
+use parry3d::math::{Pose, Rotation, Vector};
 
 pub fn vec_to_glam(v: &Vector3<f64>) -> Vector {
     Vector::new(v.x as f32, v.y as f32, v.z as f32)

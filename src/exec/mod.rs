@@ -1,0 +1,525 @@
+//! The step executor: carries out any planner's [`Step`]s, one control tick at a time,
+//! on the model alone (leg and stance IK, no physics). It shifts the weight with every
+//! holding leg on stance IK of the planned body pose (SPEC §2: never joint-space
+//! interpolation of a closed chain), releases and arms cups, waits, swings a free limb
+//! along its path (with the planner's per-tick corrector, e.g. Method B's virtual
+//! compliance), and presses a cup on until it grips. When it runs out of steps it asks
+//! the planner for the next ones. Its output is joint targets and cup commands, which the
+//! runner queues for the physics.
+
+mod event;
+
+pub use event::{ExecEvent, StepLabel};
+
+use crate::kin;
+use crate::model::RobotModel;
+use crate::plan::step::{AnklePath, LimbPath, Settle, Step, SwingPath};
+use crate::plan::{
+    Next, Observation, Planner, Problem, Report, SwingControl, SwingState, Termination,
+};
+use nalgebra::{Isometry3, Point3, Translation3, Vector3};
+use std::collections::VecDeque;
+
+/// Most steps that may start and finish within one control tick (a guard against a
+/// planner that keeps handing out empty work).
+const MAX_STEPS_PER_TICK: usize = 64;
+
+/// A cup command for the physics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CupCommand {
+    /// Vacuum on: attach when the conditions hold.
+    Arm(usize),
+    /// Vacuum off.
+    Release(usize),
+}
+
+/// What the executor wants this tick.
+#[derive(Debug, Clone, Default)]
+pub struct Output {
+    /// Worm joint targets (rad), model joint order; ankle entries are ignored.
+    pub targets: Vec<f64>,
+    pub cups: Vec<CupCommand>,
+    /// The body pose the plan intends now (for drift measurement).
+    pub planned_base: Option<Isometry3<f64>>,
+    pub events: Vec<ExecEvent>,
+    /// What the planner reported while it was called this tick.
+    pub report: Report,
+}
+
+/// The step being carried out.
+#[derive(Debug, Clone)]
+enum Active {
+    Shift {
+        from: Isometry3<f64>,
+        to: Isometry3<f64>,
+        start: f64,
+        duration: f64,
+        blend: crate::plan::step::Blend,
+    },
+    Wait {
+        start: f64,
+        duration: f64,
+    },
+    Swing {
+        state: SwingState,
+        settle: Option<Settle>,
+        /// When the path's clock reached its end (s).
+        ended: Option<f64>,
+    },
+    Attach {
+        limb: usize,
+        start: f64,
+        timeout: f64,
+        creep: Option<crate::plan::step::Creep>,
+    },
+}
+
+/// Carries out a planner's steps.
+#[derive(Debug, Clone, Default)]
+pub struct Executor {
+    /// The body pose the plan holds (world).
+    base: Option<Isometry3<f64>>,
+    targets: Vec<f64>,
+    /// Per cup: where the plan holds its ankle centre while it grips (world). It is where
+    /// the commanded joints put the ankle from the planned body when the cup gripped, not
+    /// where it was measured: the servos sag about a millimetre under load, and solving
+    /// for the measured point makes the limb jump by that much against a rigid hold.
+    anchors: Vec<Option<Vector3<f64>>>,
+    queue: VecDeque<Step>,
+    active: Option<Active>,
+    last_time: Option<f64>,
+    done: bool,
+    failed: Option<String>,
+}
+
+impl Executor {
+    pub fn new() -> Executor {
+        Executor::default()
+    }
+
+    /// The planner said the task is done and nothing is left to carry out.
+    pub fn done(&self) -> bool {
+        self.done
+    }
+
+    /// Why the task failed, once it has.
+    pub fn failed(&self) -> Option<&str> {
+        self.failed.as_deref()
+    }
+
+    /// The body pose the plan holds now (the measured one before the first tick).
+    pub fn plan_base(&self, obs: &Observation) -> Isometry3<f64> {
+        self.base.unwrap_or(obs.base)
+    }
+
+    /// The joint targets commanded now (the measured joints before the first tick).
+    pub fn targets<'a>(&'a self, obs: &'a Observation) -> &'a [f64] {
+        if self.targets.is_empty() {
+            obs.q
+        } else {
+            &self.targets
+        }
+    }
+
+    /// Drops the steps left and holds where the plan is; the planner is asked for new
+    /// ones at the next tick.
+    pub fn restart(&mut self) {
+        self.queue.clear();
+        self.active = None;
+        self.done = false;
+    }
+
+    /// One control tick. `problem` is the planning problem of this tick (its `plan_base`
+    /// and `targets` are this executor's, from [`Self::plan_base`] and [`Self::targets`]).
+    pub fn tick(
+        &mut self,
+        model: &RobotModel,
+        problem: &Problem,
+        planner: &mut dyn Planner,
+        termination: &dyn Fn() -> Termination,
+    ) -> Output {
+        let obs = problem.start;
+        let t = obs.time;
+        if self.targets.is_empty() {
+            self.targets = obs.q.to_vec();
+            self.base = Some(obs.base);
+            self.anchors = vec![None; model.limbs.len()];
+        }
+        let dt = t - self.last_time.unwrap_or(t);
+        self.last_time = Some(t);
+        let mut out = Output::default();
+        for _ in 0..MAX_STEPS_PER_TICK {
+            if self.failed.is_some() || self.done {
+                break;
+            }
+            let Some(active) = self.active.take() else {
+                if let Some(step) = self.queue.pop_front() {
+                    let (a, label) = self.begin(model, obs, step, &mut out);
+                    out.events.push(ExecEvent::Started(label));
+                    // A step advances on the tick it starts (its clock at zero).
+                    self.active = Some(a);
+                    if self.advance(model, problem, planner, termination, 0.0, true, &mut out) {
+                        self.active = None;
+                        continue;
+                    }
+                    break;
+                }
+                let p = self.problem_now(problem);
+                match planner.next(&p, &termination(), &mut out.report) {
+                    Next::Steps(steps) if steps.is_empty() => break,
+                    Next::Steps(steps) => self.queue.extend(steps),
+                    Next::Done => self.done = true,
+                    Next::Failed(why) => self.failed = Some(why),
+                }
+                continue;
+            };
+            self.active = Some(active);
+            if self.advance(model, problem, planner, termination, dt, false, &mut out) {
+                self.active = None;
+                continue;
+            }
+            break;
+        }
+        self.hold_stance(model, obs);
+        out.targets = self.targets.clone();
+        out.planned_base = self.base;
+        out
+    }
+
+    /// The problem with this executor's current plan in it.
+    fn problem_now<'a>(&'a self, problem: &Problem<'a>) -> Problem<'a> {
+        Problem {
+            model: problem.model,
+            checker: problem.checker,
+            environment: problem.environment,
+            start: problem.start,
+            plan_base: self.base.unwrap_or(problem.plan_base),
+            targets: &self.targets,
+        }
+    }
+
+    /// Starts a step: resolves what it needs from where the plan is now.
+    fn begin(
+        &mut self,
+        model: &RobotModel,
+        obs: &Observation,
+        step: Step,
+        out: &mut Output,
+    ) -> (Active, StepLabel) {
+        let t = obs.time;
+        let base = self.base.unwrap_or(obs.base);
+        let name = |l: usize| model.limbs[l].name.clone();
+        match step {
+            Step::Shift {
+                goal,
+                duration,
+                blend,
+            } => {
+                let to = goal.resolve(model, obs, &base, &self.targets);
+                let label = StepLabel::Shift {
+                    distance: (to.translation.vector - base.translation.vector).norm(),
+                    angle: base.rotation.angle_to(&to.rotation),
+                    duration,
+                };
+                (
+                    Active::Shift {
+                        from: base,
+                        to,
+                        start: t,
+                        duration,
+                        blend,
+                    },
+                    label,
+                )
+            }
+            Step::Release { limb } => {
+                out.cups.push(CupCommand::Release(limb));
+                (
+                    Active::Wait {
+                        start: t,
+                        duration: 0.0,
+                    },
+                    StepLabel::Release { limb: name(limb) },
+                )
+            }
+            Step::Wait { duration } => (
+                Active::Wait { start: t, duration },
+                StepLabel::Wait { duration },
+            ),
+            Step::Swing {
+                limb,
+                path,
+                settle,
+                approach,
+            } => {
+                let path = match path {
+                    SwingPath::Joints(p) => p,
+                    SwingPath::Ankle(a) => {
+                        let poses = kin::forward(model, &base, &self.targets);
+                        let start = poses[model.limbs[limb].cup_link].translation.vector;
+                        LimbPath::Ankle(AnklePath {
+                            start,
+                            goal: start + a.by,
+                            normal: obs.cups[limb].normal.unwrap_or(obs.up),
+                            lift: a.lift,
+                            duration: a.duration,
+                        })
+                    }
+                };
+                let label = StepLabel::Swing {
+                    limb: name(limb),
+                    duration: path.duration(),
+                };
+                (
+                    Active::Swing {
+                        state: SwingState {
+                            limb,
+                            path,
+                            s: 0.0,
+                            offset: [0.0; 3],
+                            approach,
+                            base,
+                        },
+                        settle,
+                        ended: None,
+                    },
+                    label,
+                )
+            }
+            Step::Attach {
+                limb,
+                timeout,
+                creep,
+            } => {
+                out.cups.push(CupCommand::Arm(limb));
+                (
+                    Active::Attach {
+                        limb,
+                        start: t,
+                        timeout,
+                        creep,
+                    },
+                    StepLabel::Attach { limb: name(limb) },
+                )
+            }
+        }
+    }
+
+    /// Advances the active step by one tick (`dt` s since the last); whether it finished.
+    #[allow(clippy::too_many_arguments)]
+    fn advance(
+        &mut self,
+        model: &RobotModel,
+        problem: &Problem,
+        planner: &mut dyn Planner,
+        termination: &dyn Fn() -> Termination,
+        dt: f64,
+        first: bool,
+        out: &mut Output,
+    ) -> bool {
+        let obs = problem.start;
+        let t = obs.time;
+        let Some(active) = self.active.take() else {
+            return true;
+        };
+        let (finished, keep) = match active {
+            Active::Shift {
+                from,
+                to,
+                start,
+                duration,
+                blend,
+            } => {
+                let elapsed = t - start;
+                let s = blend.at(elapsed / duration.max(1e-12));
+                let done = elapsed >= duration - 1e-9;
+                self.base = Some(if done {
+                    to
+                } else {
+                    Isometry3::from_parts(
+                        Translation3::from(from.translation.vector.lerp(&to.translation.vector, s)),
+                        from.rotation.slerp(&to.rotation, s),
+                    )
+                });
+                (
+                    done,
+                    Active::Shift {
+                        from,
+                        to,
+                        start,
+                        duration,
+                        blend,
+                    },
+                )
+            }
+            Active::Wait { start, duration } => (
+                t - start >= duration - 1e-9,
+                Active::Wait { start, duration },
+            ),
+            Active::Swing {
+                mut state,
+                settle,
+                mut ended,
+            } => {
+                let p = self.problem_now(problem);
+                let control = planner.swing(&p, &mut state, &termination(), &mut out.report);
+                let rate = match control {
+                    SwingControl::Follow { rate } => rate,
+                    SwingControl::Fail(why) => {
+                        self.failed = Some(why);
+                        0.0
+                    }
+                };
+                let duration = state.path.duration();
+                if !first {
+                    state.s = (state.s + dt * rate).min(duration);
+                }
+                if let Err(why) = self.follow(model, &mut state) {
+                    if self.failed.is_none() {
+                        self.failed = Some(why);
+                    }
+                }
+                let mut done = false;
+                if state.s >= duration && self.failed.is_none() {
+                    let at = *ended.get_or_insert(t);
+                    done = match settle {
+                        None => true,
+                        Some(st) => {
+                            let w = model.limbs[state.limb].worm;
+                            w.iter()
+                                .all(|&j| (obs.q[j] - self.targets[j]).abs() <= st.tolerance)
+                                || st.timeout.is_some_and(|limit| t - at > limit)
+                        }
+                    };
+                }
+                (
+                    done,
+                    Active::Swing {
+                        state,
+                        settle,
+                        ended,
+                    },
+                )
+            }
+            Active::Attach {
+                limb,
+                start,
+                timeout,
+                creep,
+            } => {
+                let holding = obs.cups[limb].holding();
+                if let Some(c) = creep.filter(|_| !holding) {
+                    let waited = t - start - c.after;
+                    if waited > 0.0 {
+                        let off = (c.standoff - c.speed * waited).max(-c.max_press);
+                        let pt = c.flush + c.normal * off;
+                        let base = self.base.unwrap_or(obs.base);
+                        let local = base.inverse_transform_point(&Point3::from(pt)).coords;
+                        let w = model.limbs[limb].worm;
+                        let r = w.map(|j| self.targets[j]);
+                        if let Ok(sol) = kin::leg_ik(model, limb, &local, &r) {
+                            for (&j, v) in w.iter().zip(sol) {
+                                self.targets[j] = v;
+                            }
+                        }
+                    }
+                }
+                if !holding && t - start > timeout {
+                    self.failed = Some(format!(
+                        "cup {} did not grip within {timeout} s ({})",
+                        model.limbs[limb].name,
+                        obs.cups[limb]
+                            .waiting
+                            .as_deref()
+                            .unwrap_or("vacuum building")
+                    ));
+                }
+                (
+                    holding,
+                    Active::Attach {
+                        limb,
+                        start,
+                        timeout,
+                        creep,
+                    },
+                )
+            }
+        };
+        if !finished {
+            self.active = Some(keep);
+        }
+        finished
+    }
+
+    /// Sets the swinging limb's targets from its path at the swing's clock, with the
+    /// corrector's offset kept within the joint limits.
+    fn follow(&mut self, model: &RobotModel, state: &mut SwingState) -> Result<(), String> {
+        let limb = &model.limbs[state.limb];
+        let nominal: [f64; 3] = match &state.path {
+            LimbPath::Spline(s) => {
+                let v = s.at(state.s);
+                [v[0], v[1], v[2]]
+            }
+            LimbPath::Polyline(p) => p.at(state.s),
+            LimbPath::Ankle(a) => {
+                let local = state
+                    .base
+                    .inverse_transform_point(&Point3::from(a.at(state.s)))
+                    .coords;
+                let r = limb.worm.map(|j| self.targets[j]);
+                kin::leg_ik(model, state.limb, &local, &r).map_err(|e| {
+                    format!(
+                        "leg {} cannot follow its swing at {:.2} s of {:.2} s: {e}",
+                        limb.name, state.s, a.duration
+                    )
+                })?
+            }
+        };
+        for (k, &j) in limb.worm.iter().enumerate() {
+            let jt = &model.joints[j];
+            // The bend never drives a joint past its limit.
+            let v = (nominal[k] + state.offset[k]).clamp(jt.lower, jt.upper);
+            state.offset[k] = v - nominal[k];
+            self.targets[j] = v;
+        }
+        Ok(())
+    }
+
+    /// Every holding leg from stance IK of the planned body pose, its ankle held where the
+    /// plan had it when the cup gripped.
+    fn hold_stance(&mut self, model: &RobotModel, obs: &Observation) {
+        let base = self.base.unwrap_or(obs.base);
+        for (li, limb) in model.limbs.iter().enumerate() {
+            if !obs.cups[li].holding() {
+                self.anchors[li] = None;
+                continue;
+            }
+            let anchor = *self.anchors[li].get_or_insert_with(|| {
+                let mut q = self.targets.clone();
+                for &j in &limb.ankle {
+                    q[j] = obs.q[j];
+                }
+                kin::forward(model, &base, &q)[limb.cup_link]
+                    .translation
+                    .vector
+            });
+            let w = limb.worm;
+            let r = w.map(|j| self.targets[j]);
+            match kin::stance_ik(model, li, &base, &anchor, &r) {
+                Ok(s) => {
+                    for (&j, v) in w.iter().zip(s) {
+                        self.targets[j] = v;
+                    }
+                }
+                Err(e) => {
+                    if self.failed.is_none() {
+                        self.failed = Some(format!(
+                            "leg {} cannot hold the planned body pose at t = {:.3} s: {e}",
+                            limb.name, obs.time
+                        ));
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,746 @@
+//! Method B (SPEC §5.3–5.4, paper eqs. 10–16, Steps 1–6, Figs. 9–16): the two-grade
+//! search. The first grade ([`first_grade`]) is a genetic algorithm over the objective
+//! configuration of a move; a clamped cubic spline ([`motion`]) then carries the limb from
+//! where it stands to the objective through the phases a real climb needs, as executor
+//! steps (weight shift, release, swing, attach, settle). The second grade, virtual
+//! compliance ([`crate::plan::compliance`]), is this planner's per-tick corrector of the
+//! swing: it bends the limb away from an obstacle that appears on the way and hands back
+//! to the first grade once the limb is clear (the paper's three phases, Fig. 15). The
+//! climb baselines share everything but that corrector ([`crate::plan::climb_replan`]).
+//!
+//! Interpretations of the paper (README, "Method B"), each a parameter in
+//! [`TwoGradeParams`]:
+//! - Genes are real-coded in [0, 1] (the body's offset from its pose at the start of the
+//!   move within ±`body_range`, ±`body_z_range`, ±`body_angle_deg`; each moving joint
+//!   within its limits). Mutation moves a gene by a normal step of `mutation_sigma`.
+//! - Steps 1–6: an inner run starts from a random POPU, drops the individuals that touch or
+//!   pierce an obstacle (Step 2: fitness 0, so reproduction never picks them), breeds
+//!   (Step 3) with the elitist model (Step 4) and stops when its elite meets the precision
+//!   requirement or after `inner_generations` (50) generations; its elite goes into NEW
+//!   POPU. Inner runs repeat until NEW POPU holds `new_popu` individuals or the generation
+//!   budget is spent; then NEW POPU, filled up to the population by reproduction,
+//!   crossover and mutation of its members (Step 5), seeds the final GA, which runs until
+//!   generation `generations` (100) overall; its elite is the objective (Step 6).
+//! - f1 ∈ {0, 1}: invalid ([`Invalid`]); f2: the collision amount, how far the body and the
+//!   moving limb come inside `clearance` of a known obstacle or a steel surface (m); f3: the
+//!   distance from the cup face to the objective point (m) plus `w_tilt` × the angle between
+//!   the cup's axis and the wall normal (rad).
+//! - Ours (SPEC §2, balance): f4, by how much the peel moment each of the two holding cups
+//!   carries while the limb is free exceeds `peel_budget` (N·m), at the objective and with
+//!   the cup just lifted.
+//! - The best individual is "snapped" onto the wall: leg IK puts the cup face exactly on
+//!   the objective point; the spline is then checked at `check_dt` for validity, balance
+//!   and clearance; if it fails, the next-fittest individual is tried.
+
+pub mod first_grade;
+pub mod motion;
+pub mod params;
+
+pub use first_grade::{
+    first_grade, hold, two_cup_peel, FirstGrade, Invalid, MoveProblem, Objective, StanceCup,
+};
+pub use motion::MovePlan;
+pub use params::{ClimbMove, TwoGradeParams};
+
+use super::climb_replan::{Avoidance, SwingQuery, GOAL_CLEARANCE};
+use super::compliance::{Compliance, RuleBase};
+use super::spline::CubicSpline;
+use super::step::{Blend, BodyGoal, Creep, LimbPath, Step, SwingPath};
+use super::{
+    ClimbPhase, Next, Param, PlanEvent, Planner, PlannerKind, Problem, Report, Solution, Status,
+    SwingControl, SwingState, Telemetry, Termination,
+};
+use crate::kin;
+use crate::kin::check::KnownObstacle;
+use first_grade::clearance_links;
+use motion::{limb_clearance, path_clearance, resume_spline};
+use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// A cubic blend's peak speed over its mean: a weight shift's duration is set so that its
+/// peak, not its mean, keeps to `body_speed`.
+const CUBIC_PEAK: f64 = 1.5;
+
+/// Where the planner is in the current move.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum MoveStage {
+    /// The first grade of move `index` is still to run.
+    Plan,
+    /// The move's steps are with the executor.
+    Executing,
+}
+
+/// The second grade's state during a swing.
+#[derive(Debug, Clone, Default)]
+struct Grade2 {
+    on: bool,
+    /// The obstacles the path ahead was last checked against.
+    checked: Vec<String>,
+    /// The controller of the moving limb, built when the second grade switches on.
+    compliance: Option<Compliance>,
+    since: f64,
+    ticks: usize,
+    /// Phase 1 was announced for this swing.
+    announced: bool,
+}
+
+/// The two-grade planner behind the [`Planner`] trait.
+pub struct TwoGrade {
+    moves: Vec<ClimbMove>,
+    params: TwoGradeParams,
+    /// How the swing reacts to a threatening obstacle: the second grade, or a baseline's
+    /// re-plan ([`super::climb_replan`]).
+    avoidance: Avoidance,
+    rules: Option<RuleBase>,
+    rng: ChaCha8Rng,
+    index: usize,
+    stage: MoveStage,
+    plan: Option<MovePlan>,
+    grade2: Grade2,
+    /// Obstacles the swing has been taken past (phase 3, or a baseline's re-plan).
+    handled: Vec<String>,
+    /// Every generation of every move's first grade.
+    pub history: Vec<GenerationStat>,
+    /// Compliance ticks executed.
+    pub compliance_ticks: usize,
+    pub objectives: Vec<Objective>,
+}
+
+use super::GenerationStat;
+
+impl TwoGrade {
+    /// `rules`: the fuzzy rule base of the second grade (None: compliance off).
+    pub fn new(
+        moves: Vec<ClimbMove>,
+        params: TwoGradeParams,
+        rules: Option<RuleBase>,
+        seed: u64,
+    ) -> TwoGrade {
+        TwoGrade {
+            moves,
+            params,
+            avoidance: Avoidance::Compliance,
+            rules,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            index: 0,
+            stage: MoveStage::Plan,
+            plan: None,
+            grade2: Grade2::default(),
+            handled: Vec::new(),
+            history: Vec::new(),
+            compliance_ticks: 0,
+            objectives: Vec::new(),
+        }
+    }
+
+    /// The climb of a baseline planner: the first grade's objective and spline, and
+    /// `avoidance` instead of the second grade when an obstacle threatens the swing.
+    pub fn with_avoidance(
+        moves: Vec<ClimbMove>,
+        params: TwoGradeParams,
+        avoidance: Avoidance,
+        seed: u64,
+    ) -> TwoGrade {
+        TwoGrade {
+            avoidance,
+            ..TwoGrade::new(moves, params, None, seed)
+        }
+    }
+
+    /// The outward normal of the surface nearest to `p`.
+    fn surface_normal(problem: &Problem, p: &Vector3<f64>) -> Vector3<f64> {
+        problem
+            .environment
+            .planes()
+            .iter()
+            .min_by(|a, b| ((p - a.1).dot(&a.0).abs()).total_cmp(&(p - b.1).dot(&b.0).abs()))
+            .map(|(n, _)| *n)
+            .unwrap_or_else(Vector3::z)
+    }
+
+    /// Runs the first grade for the current move from the state the executor holds, and
+    /// returns the move's steps.
+    fn plan_move(
+        &mut self,
+        problem: &Problem,
+        termination: &Termination,
+        report: &mut Report,
+    ) -> Result<Vec<Step>, String> {
+        let model = problem.model;
+        let obs = problem.start;
+        let p = self.params;
+        let mv = self.moves[self.index].clone();
+        let base = problem.plan_base;
+        let measured = kin::forward(model, &obs.base, obs.q);
+        let stance = obs
+            .cups
+            .iter()
+            .enumerate()
+            .filter(|(l, c)| *l != mv.limb && c.holding())
+            .map(|(l, c)| StanceCup {
+                limb: l,
+                ankle: c.anchor_ankle.unwrap_or(c.ankle),
+                face: c.anchor.unwrap_or(c.face),
+                normal: c.normal.unwrap_or(obs.up),
+                rotation: measured[model.limbs[l].cup_link].rotation,
+            })
+            .collect();
+        let cup = &obs.cups[mv.limb];
+        let mp = MoveProblem {
+            model,
+            checker: problem.checker,
+            env: problem.environment,
+            base,
+            q: problem.targets.to_vec(),
+            limb: mv.limb,
+            target: mv.target,
+            normal: Self::surface_normal(problem, &mv.target),
+            stance,
+            start_ankle: cup.anchor_ankle.unwrap_or(cup.ankle),
+            start_normal: cup.normal.unwrap_or(obs.up),
+            start_rotation: measured[model.limbs[mv.limb].cup_link].rotation,
+            up: obs.up,
+        };
+        let t0 = std::time::Instant::now();
+        let mut why = Vec::new();
+        let mut chosen = None;
+        let mut precise_runs = 0;
+        let mut inner_runs = 0;
+        for attempt in 0..p.attempts.max(1) {
+            if termination.should_stop() {
+                why.push("the planning budget ran out".to_string());
+                break;
+            }
+            let mut fg = first_grade(&mp, &p, &mut self.rng);
+            for g in fg.generations.iter_mut() {
+                g.phase += attempt * 1000;
+            }
+            precise_runs = fg.precise_runs;
+            inner_runs = fg.inner_runs;
+            report
+                .telemetry
+                .extend(fg.generations.iter().cloned().map(Telemetry::Generation));
+            self.history.extend(fg.generations);
+            for (_, o) in &fg.ranked {
+                match mp.plan(&p, o) {
+                    Ok(plan) => {
+                        chosen = Some(plan);
+                        break;
+                    }
+                    Err(e) => why.push(e),
+                }
+            }
+            if chosen.is_some() {
+                break;
+            }
+        }
+        report.plan_time = Some(t0.elapsed().as_secs_f64());
+        let Some(plan) = chosen else {
+            return Err(format!(
+                "first grade: no objective for cup {} yields a valid path ({})",
+                model.limbs[mv.limb].name,
+                why.first().cloned().unwrap_or_default()
+            ));
+        };
+        let o = &plan.objective;
+        report.events.push(PlanEvent::Objective {
+            limb: model.limbs[mv.limb].name.clone(),
+            fitness: o.fitness,
+            distance: o.distance,
+            tilt: o.tilt,
+            precise_runs,
+            inner_runs,
+            spline_duration: plan.spline.duration(),
+        });
+        report
+            .telemetry
+            .push(Telemetry::CupPath(plan.cup_path.clone()));
+        report.telemetry.push(Telemetry::Objective(o.clone()));
+        self.objectives.push(o.clone());
+        let d = (o.base.translation.vector - base.translation.vector).norm();
+        let a = base.rotation.angle_to(&o.base.rotation);
+        let duration = (CUBIC_PEAK * d / p.body_speed)
+            .max(CUBIC_PEAK * a / p.body_turn_speed)
+            .max(p.min_shift);
+        let times = plan.spline.times();
+        let approach = times[plan.approach_knot.min(times.len() - 1)];
+        let steps = vec![
+            Step::Shift {
+                goal: BodyGoal::Pose(o.base),
+                duration,
+                blend: Blend::Cubic,
+            },
+            Step::Release { limb: mv.limb },
+            Step::Wait {
+                duration: p.brake_wait,
+            },
+            Step::Swing {
+                limb: mv.limb,
+                path: SwingPath::Joints(LimbPath::Spline(plan.spline.clone())),
+                settle: None,
+                approach: Some(approach),
+            },
+            Step::Attach {
+                limb: mv.limb,
+                timeout: p.attach_timeout,
+                creep: Some(Creep {
+                    flush: plan.wall_ankle,
+                    normal: plan.normal,
+                    standoff: p.standoff,
+                    after: p.creep_after,
+                    speed: p.creep_speed,
+                    max_press: p.max_press,
+                }),
+            },
+            Step::Wait { duration: p.settle },
+        ];
+        self.plan = Some(plan);
+        self.grade2 = Grade2::default();
+        Ok(steps)
+    }
+
+    /// The second grade, one tick: switch on when the path ahead is threatened, bend the
+    /// limb, slow the clock near the obstacle, hand back (phase 3) once clear.
+    fn comply(
+        &mut self,
+        problem: &Problem,
+        swing: &mut SwingState,
+        active: &[KnownObstacle],
+        report: &mut Report,
+    ) -> SwingControl {
+        let model = problem.model;
+        let obs = problem.start;
+        let p = self.params;
+        let li = swing.limb;
+        let Some(plan) = self.plan.clone() else {
+            return SwingControl::Fail("no plan".into());
+        };
+        let LimbPath::Spline(spline) = &swing.path else {
+            return SwingControl::Follow { rate: 1.0 };
+        };
+        let approach_at = swing.approach.unwrap_or(spline.duration());
+        let s = swing.s;
+        // The rest of the path only shrinks as the spline runs, so whether it is
+        // threatened changes only when the set of obstacles does.
+        let names: Vec<String> = active.iter().map(|o| o.name.clone()).collect();
+        if !self.grade2.on && names != self.grade2.checked {
+            self.grade2.checked = names.clone();
+            let ahead = path_clearance(
+                model,
+                &plan.objective.base,
+                &plan.objective.q,
+                li,
+                spline,
+                s,
+                active,
+            );
+            if ahead < p.threat_clearance {
+                self.grade2.on = true;
+                self.grade2.since = obs.time;
+                self.grade2.compliance = self
+                    .rules
+                    .clone()
+                    .map(|rules| Compliance::new(model, rules, li));
+                report.events.push(PlanEvent::SwingPhase {
+                    phase: ClimbPhase::Two,
+                    limb: model.limbs[li].name.clone(),
+                    clearance: Some(ahead),
+                    path_clearance: None,
+                    obstacles: names,
+                });
+            }
+        }
+        let Some(comp) = self.grade2.compliance.as_ref().filter(|_| self.grade2.on) else {
+            return SwingControl::Follow { rate: 1.0 };
+        };
+        let here = limb_clearance(model, &obs.base, obs.q, li, active);
+        let poses = kin::forward(model, &obs.base, obs.q);
+        let tick = comp.tick(model, &poses, active);
+        for k in 0..3 {
+            swing.offset[k] += tick.dq[k];
+        }
+        self.grade2.ticks += 1;
+        self.compliance_ticks += 1;
+        let mut rate =
+            ((here - p.stop_clearance) / (p.threat_clearance - p.stop_clearance)).clamp(0.0, 1.0);
+        // Never approach the wall bent: wait at the approach knot.
+        if s >= approach_at {
+            rate = 0.0;
+        }
+        report.telemetry.push(Telemetry::Compliance(tick));
+        if here >= p.resume_clearance && self.grade2.ticks % 5 == 0 {
+            // Phase 3: the first grade takes over with a spline from where the limb is
+            // commanded through the knots still ahead, the compliance's bend fading out by
+            // the approach knot, or by a later one on the wall normal (20, then 10 mm out)
+            // when the obstacle sits by the first; only if that spline is clear.
+            let times = spline.times();
+            let last = times.len().saturating_sub(1);
+            let mut found = None;
+            for (until, &at) in times.iter().enumerate().take(last).skip(plan.approach_knot) {
+                let resumed = resume_spline(&p, spline, &swing.offset, s, at);
+                let clear = path_clearance(
+                    model,
+                    &plan.objective.base,
+                    &plan.objective.q,
+                    li,
+                    &resumed,
+                    0.0,
+                    active,
+                );
+                // A later knot skips part of the approach: it must leave the baselines'
+                // goal clearance, not just the hand-back's.
+                let need = if until == plan.approach_knot {
+                    p.resume_path_clearance
+                } else {
+                    p.resume_path_clearance.max(GOAL_CLEARANCE)
+                };
+                if clear >= need {
+                    found = Some((resumed, clear, at));
+                    break;
+                }
+            }
+            if let Some((resumed, clear, at)) = found {
+                let after = times.iter().filter(|&&t| t > at.max(s) + 1e-9).count();
+                let knot = resumed.times().len() - 1 - after;
+                let mut np = plan.clone();
+                np.approach_knot = knot;
+                np.spline = resumed.clone();
+                self.plan = Some(np);
+                self.grade2 = Grade2 {
+                    announced: true,
+                    ..Grade2::default()
+                };
+                self.handled.extend(active.iter().map(|o| o.name.clone()));
+                report.events.push(PlanEvent::SwingPhase {
+                    phase: ClimbPhase::Three,
+                    limb: model.limbs[li].name.clone(),
+                    clearance: Some(here),
+                    path_clearance: Some(clear),
+                    obstacles: active.iter().map(|o| o.name.clone()).collect(),
+                });
+                swing.approach = Some(resumed.times()[knot.min(resumed.times().len() - 1)]);
+                swing.path = LimbPath::Spline(resumed);
+                swing.s = 0.0;
+                swing.offset = [0.0; 3];
+                return SwingControl::Follow { rate: 0.0 };
+            }
+        }
+        if obs.time - self.grade2.since > p.compliance_timeout {
+            return SwingControl::Fail(format!(
+                "second grade: no clear way on after {} s ({:.1} mm from the obstacle)",
+                p.compliance_timeout,
+                here * 1e3
+            ));
+        }
+        SwingControl::Follow { rate }
+    }
+
+    /// A baseline's answer to a threatening obstacle: the rest of the swing re-planned
+    /// from where the limb is commanded to the first approach knot that is clear of the
+    /// obstacle, then the approach knots after it as planned; the obstacles it was
+    /// planned around count as handled.
+    fn replan(
+        &mut self,
+        problem: &Problem,
+        swing: &mut SwingState,
+        ahead: f64,
+        active: &[KnownObstacle],
+        termination: &Termination,
+        report: &mut Report,
+    ) -> SwingControl {
+        let model = problem.model;
+        let p = self.params;
+        let li = swing.limb;
+        let Some(plan) = self.plan.clone() else {
+            return SwingControl::Fail("no plan".into());
+        };
+        let LimbPath::Spline(spline) = &swing.path else {
+            return SwingControl::Follow { rate: 1.0 };
+        };
+        let limb = &model.limbs[li];
+        let start: [f64; 3] = limb.worm.map(|j| problem.targets[j]);
+        let mut q = plan.objective.q.clone();
+        for (j, v) in q.iter_mut().enumerate() {
+            if model.joints[j].limb != li {
+                *v = problem.targets[j];
+            }
+        }
+        let clearance = match self.avoidance {
+            Avoidance::Rrt(r) => r.clearance,
+            _ => 0.0,
+        };
+        let mut query = SwingQuery {
+            model,
+            checker: problem.checker,
+            env: problem.environment,
+            base: plan.objective.base,
+            q,
+            limb: li,
+            start,
+            goal: start,
+            clearance,
+            links: clearance_links(model, li),
+        };
+        let who = self.avoidance.planner_kind();
+        // The goal: the first approach knot `GOAL_CLEARANCE` clear of every known
+        // obstacle (the objective's first one may be where the obstacle appeared), else
+        // the clearest of them; the rest of the approach follows as planned.
+        let knots_all = spline.knots();
+        let candidates = plan.approach_knot
+            ..knots_all
+                .len()
+                .saturating_sub(1)
+                .max(plan.approach_knot + 1);
+        let as_q = |k: usize| [knots_all[k][0], knots_all[k][1], knots_all[k][2]];
+        let clear: Vec<(usize, f64)> = candidates
+            .map(|k| (k, query.obstacle_clearance(&as_q(k))))
+            .collect();
+        let chosen = clear
+            .iter()
+            .find(|(_, c)| *c >= GOAL_CLEARANCE)
+            .or_else(|| clear.iter().max_by(|a, b| a.1.total_cmp(&b.1)))
+            .map_or(plan.approach_knot, |(k, _)| *k);
+        query.goal = as_q(chosen);
+        let t0 = std::time::Instant::now();
+        let found = query.plan(&self.avoidance, &mut self.rng, termination);
+        let took = t0.elapsed().as_secs_f64();
+        report.plan_time = Some(took);
+        let names: Vec<String> = active.iter().map(|o| o.name.clone()).collect();
+        let r = match found {
+            Ok(r) => r,
+            Err(e) => {
+                return SwingControl::Fail(format!(
+                    "{who}: the path ahead passes {:.1} mm from {} and re-planning failed: {e}",
+                    ahead.max(0.0) * 1e3,
+                    names.join(", ")
+                ))
+            }
+        };
+        report
+            .telemetry
+            .extend(r.generations.iter().cloned().map(Telemetry::Generation));
+        let mut knots: Vec<Vec<f64>> = r.path.iter().map(|c| c.to_vec()).collect();
+        let approach_knot = knots.len() - 1;
+        knots.extend(spline.knots()[chosen + 1..].iter().cloned());
+        let new = CubicSpline::paced(&knots, p.exec_speed, 0.05);
+        let mut qp = plan.objective.q.clone();
+        let cup_path = knots
+            .iter()
+            .map(|k| {
+                for (&j, v) in limb.worm.iter().zip(k) {
+                    qp[j] = *v;
+                }
+                kin::cup_face(
+                    model,
+                    &kin::forward(model, &plan.objective.base, &qp),
+                    limb.cup_link,
+                )
+                .0
+            })
+            .collect::<Vec<_>>();
+        report.events.push(PlanEvent::Replanned {
+            planner: who,
+            ahead,
+            obstacles: names,
+            waypoints: r.path.len(),
+            length: r.length,
+            millis: took * 1e3,
+            duration: new.duration(),
+        });
+        report.telemetry.push(Telemetry::CupPath(cup_path.clone()));
+        self.plan = Some(MovePlan {
+            spline: new.clone(),
+            approach_knot,
+            cup_path,
+            ..plan
+        });
+        self.handled.extend(active.iter().map(|o| o.name.clone()));
+        self.grade2 = Grade2 {
+            announced: true,
+            ..Grade2::default()
+        };
+        swing.approach = Some(new.times()[approach_knot.min(new.times().len() - 1)]);
+        swing.path = LimbPath::Spline(new);
+        swing.s = 0.0;
+        swing.offset = [0.0; 3];
+        SwingControl::Follow { rate: 0.0 }
+    }
+}
+
+impl Planner for TwoGrade {
+    fn kind(&self) -> PlannerKind {
+        self.avoidance.planner_kind()
+    }
+
+    fn params(&self) -> Vec<Param> {
+        let p = self.params;
+        vec![
+            Param {
+                name: "population",
+                value: p.population as f64,
+                min: 2.0,
+                max: 10_000.0,
+                doc: "individuals per generation",
+            },
+            Param {
+                name: "generations",
+                value: p.generations as f64,
+                min: 1.0,
+                max: 100_000.0,
+                doc: "generations overall (Step 6)",
+            },
+            Param {
+                name: "inner_generations",
+                value: p.inner_generations as f64,
+                min: 1.0,
+                max: 10_000.0,
+                doc: "at most this many per inner run (Step 4)",
+            },
+            Param {
+                name: "new_popu",
+                value: p.new_popu as f64,
+                min: 1.0,
+                max: 10_000.0,
+                doc: "size of NEW POPU (Steps 4-5)",
+            },
+            Param {
+                name: "compliance",
+                value: if p.compliance { 1.0 } else { 0.0 },
+                min: 0.0,
+                max: 1.0,
+                doc: "second grade on (1) or off (0)",
+            },
+            Param {
+                name: "threat_clearance",
+                value: p.threat_clearance,
+                min: 0.0,
+                max: 1.0,
+                doc: "m: the second grade switches on below this",
+            },
+        ]
+    }
+
+    /// Checks every move's target lies on a steel surface within the limb's reach. The
+    /// first grade of each move runs when the executor asks for the move's steps.
+    fn solve(&mut self, problem: &Problem, _termination: &Termination) -> Solution {
+        let m = problem.model;
+        let planes = problem.environment.planes();
+        for mv in &self.moves {
+            let on = planes
+                .iter()
+                .any(|(n, pt)| (mv.target - pt).dot(n).abs() < 1e-3);
+            if !on {
+                return Solution::new(
+                    Status::Infeasible,
+                    format!(
+                        "target ({:.3}, {:.3}, {:.3}) m of cup {} is not on a steel surface",
+                        mv.target.x, mv.target.y, mv.target.z, m.limbs[mv.limb].name
+                    ),
+                );
+            }
+            let g = m.limbs[mv.limb].geom;
+            let hip = problem.start.base * g.hip;
+            let reach =
+                g.coxa + g.thigh + g.shank + m.cup_geom.face_offset + self.params.body_range * 2.0;
+            let d = (mv.target - hip.translation.vector).norm();
+            if d > reach {
+                return Solution::new(
+                    Status::Infeasible,
+                    format!(
+                        "target {d:.3} m from the hip of limb {}, it reaches {reach:.3} m",
+                        m.limbs[mv.limb].name
+                    ),
+                );
+            }
+        }
+        Solution::new(
+            Status::Exact,
+            format!(
+                "{} move(s); the first grade runs at the start of each",
+                self.moves.len()
+            ),
+        )
+    }
+
+    fn next(&mut self, problem: &Problem, termination: &Termination, report: &mut Report) -> Next {
+        if self.stage == MoveStage::Executing {
+            let l = self.moves[self.index].limb;
+            report.events.push(PlanEvent::MoveDone {
+                limb: problem.model.limbs[l].name.clone(),
+            });
+            self.index += 1;
+            self.stage = MoveStage::Plan;
+        }
+        if self.index >= self.moves.len() {
+            report.events.push(PlanEvent::ClimbComplete);
+            return Next::Done;
+        }
+        match self.plan_move(problem, termination, report) {
+            Ok(steps) => {
+                self.stage = MoveStage::Executing;
+                Next::Steps(steps)
+            }
+            Err(e) => Next::Failed(e),
+        }
+    }
+
+    fn swing(
+        &mut self,
+        problem: &Problem,
+        swing: &mut SwingState,
+        termination: &Termination,
+        report: &mut Report,
+    ) -> SwingControl {
+        let model = problem.model;
+        if !self.grade2.announced {
+            self.grade2.announced = true;
+            report.events.push(PlanEvent::SwingPhase {
+                phase: ClimbPhase::One,
+                limb: model.limbs[swing.limb].name.clone(),
+                clearance: None,
+                path_clearance: None,
+                obstacles: Vec::new(),
+            });
+        }
+        let p = self.params;
+        let active: Vec<KnownObstacle> = problem
+            .environment
+            .obstacles()
+            .iter()
+            .filter(|o| !self.handled.contains(&o.name))
+            .cloned()
+            .collect();
+        if active.is_empty() {
+            return SwingControl::Follow { rate: 1.0 };
+        }
+        if self.avoidance != Avoidance::Compliance {
+            let names: Vec<String> = active.iter().map(|o| o.name.clone()).collect();
+            let (Some(plan), LimbPath::Spline(spline)) = (&self.plan, &swing.path) else {
+                return SwingControl::Follow { rate: 1.0 };
+            };
+            if names != self.grade2.checked {
+                self.grade2.checked = names;
+                let ahead = path_clearance(
+                    model,
+                    &plan.objective.base,
+                    &plan.objective.q,
+                    swing.limb,
+                    spline,
+                    swing.s,
+                    &active,
+                );
+                let approach_at = swing.approach.unwrap_or(spline.duration());
+                // On the approach already, the rest of the path stays as planned.
+                if ahead < p.threat_clearance && swing.s < approach_at {
+                    return self.replan(problem, swing, ahead, &active, termination, report);
+                }
+            }
+            return SwingControl::Follow { rate: 1.0 };
+        }
+        if !p.compliance || self.rules.is_none() {
+            return SwingControl::Follow { rate: 1.0 };
+        }
+        self.comply(problem, swing, &active, report)
+    }
+}

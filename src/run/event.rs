@@ -1,0 +1,47 @@
+//! Everything that happens in a run, typed: the physics' events, perception, the planner's
+//! solves and decisions, the executor's steps.
+
+use crate::exec::ExecEvent;
+use crate::plan::{PlanEvent, PlannerKind, Status};
+use crate::sim::SimEvent;
+
+/// Something that happened, with the simulated time (s).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    pub time: f64,
+    pub kind: EventKind,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum EventKind {
+    /// The physics.
+    Sim(SimEvent),
+    /// The planners learned of an obstacle (after the perception latency).
+    ObstaclePerceived { name: String },
+    /// A planner's solve ended.
+    Planned {
+        planner: PlannerKind,
+        status: Status,
+        detail: String,
+    },
+    /// A planner decided something.
+    Plan(PlanEvent),
+    /// The executor started a step.
+    Exec(ExecEvent),
+}
+
+impl std::fmt::Display for EventKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            EventKind::Sim(e) => write!(f, "{e}"),
+            EventKind::ObstaclePerceived { name } => write!(f, "obstacle '{name}' perceived"),
+            EventKind::Planned {
+                planner,
+                status,
+                detail,
+            } => write!(f, "planner {planner}: {} ({detail})", status.name()),
+            EventKind::Plan(e) => write!(f, "{e}"),
+            EventKind::Exec(e) => write!(f, "{e}"),
+        }
+    }
+}

@@ -1,0 +1,83 @@
+//! What the physics reports: obstacles appearing and vanishing, cups gripping, letting go
+//! and breaking loose, brakes, stalls, a blow-up. Planner and run events live elsewhere.
+
+use super::LoadKind;
+
+/// Something that happened in the physics.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SimEvent {
+    ObstacleSpawned {
+        name: String,
+    },
+    ObstacleDespawned {
+        name: String,
+    },
+    CupAttaching {
+        limb: String,
+        surface: String,
+    },
+    CupAttached {
+        limb: String,
+        surface: String,
+    },
+    CupReleased {
+        limb: String,
+    },
+    /// A holding limit was exceeded: `load` (N or N·m) against `limit`.
+    CupLost {
+        limb: String,
+        kind: LoadKind,
+        load: f64,
+        limit: f64,
+    },
+    BrakeEngaged {
+        limb: String,
+    },
+    BrakeReleased {
+        limb: String,
+    },
+    WormStalled {
+        joint: String,
+        error_deg: f64,
+    },
+    PhysicsDiverged {
+        reason: String,
+    },
+}
+
+impl std::fmt::Display for SimEvent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SimEvent::ObstacleSpawned { name } => write!(f, "obstacle '{name}' spawned"),
+            SimEvent::ObstacleDespawned { name } => write!(f, "obstacle '{name}' vanished"),
+            SimEvent::CupAttaching { limb, surface } => {
+                write!(f, "cup {limb} attaching to {surface} (vacuum building)")
+            }
+            SimEvent::CupAttached { limb, surface } => {
+                write!(f, "cup {limb} attached to {surface}")
+            }
+            SimEvent::CupReleased { limb } => write!(f, "cup {limb} released"),
+            SimEvent::CupLost {
+                limb,
+                kind,
+                load,
+                limit,
+            } => {
+                write!(
+                    f,
+                    "cup {limb} LOST: {} {:.2} {} over its limit {:.2}",
+                    kind.name(),
+                    load,
+                    kind.unit(),
+                    limit
+                )
+            }
+            SimEvent::BrakeEngaged { limb } => write!(f, "ankle brake {limb} engaged"),
+            SimEvent::BrakeReleased { limb } => write!(f, "ankle brake {limb} released"),
+            SimEvent::WormStalled { joint, error_deg } => {
+                write!(f, "worm joint {joint} stalled ({error_deg:.2} deg behind)")
+            }
+            SimEvent::PhysicsDiverged { reason } => write!(f, "physics diverged: {reason}"),
+        }
+    }
+}
