@@ -16,7 +16,7 @@
 //!   GA's collision term does.
 
 use super::progressive_ga::{plan_phase_with, GaParams, ReachTask, VsParams};
-use super::rrt_connect::{path_length, rrt_connect, shortcut, RrtParams};
+use super::rrt_connect::{no_path, path_length, rrt_connect, shortcut, RrtParams};
 use super::{GenerationStat, PlannerKind, Termination};
 use crate::kin;
 use crate::kin::check::{Checker, Environment};
@@ -191,15 +191,8 @@ impl SwingQuery<'_> {
         let limb = &self.model.limbs[self.limb];
         let lo: Q = limb.worm.map(|j| self.model.joints[j].lower);
         let hi: Q = limb.worm.map(|j| self.model.joints[j].upper);
-        let path = rrt_connect(self.start, self.goal, (lo, hi), &valid, p, rng, term).ok_or_else(
-            || {
-                if term.should_stop() {
-                    "the planning budget ran out".to_string()
-                } else {
-                    format!("no path in {} iterations", p.max_iterations)
-                }
-            },
-        )?;
+        let path = rrt_connect(self.start, self.goal, (lo, hi), &valid, p, rng, term)
+            .ok_or_else(|| no_path(p, term))?;
         let path = shortcut(path, p.shortcut_iterations, p.resolution, &valid, rng);
         let length = path_length(&path);
         Ok(Replanned {

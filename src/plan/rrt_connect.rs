@@ -170,6 +170,15 @@ pub fn rrt_connect(
     None
 }
 
+/// Why [`rrt_connect`] found no path: the budget, or the iterations.
+pub fn no_path(p: &RrtParams, term: &Termination) -> String {
+    if term.should_stop() {
+        "the planning budget ran out".to_string()
+    } else {
+        format!("no path in {} iterations", p.max_iterations)
+    }
+}
+
 /// Random shortcutting: join two random points of the path by a straight edge whenever
 /// that edge is valid.
 pub fn shortcut(
@@ -314,15 +323,8 @@ impl RrtConnect {
             return Err("no valid goal configuration (leg IK of the target)".into());
         };
         let p = self.params;
-        let path = rrt_connect(start, goal, (lo, hi), &valid, &p, &mut self.rng, term).ok_or_else(
-            || {
-                if term.should_stop() {
-                    "the planning budget ran out".to_string()
-                } else {
-                    format!("no path in {} iterations", p.max_iterations)
-                }
-            },
-        )?;
+        let path = rrt_connect(start, goal, (lo, hi), &valid, &p, &mut self.rng, term)
+            .ok_or_else(|| no_path(&p, term))?;
         Ok(shortcut(
             path,
             p.shortcut_iterations,
