@@ -28,6 +28,7 @@ fn env(n: usize) -> Environment {
                 }
             };
             KnownObstacle {
+                velocity: nalgebra::Vector3::zeros(),
                 name: format!("o{i}"),
                 shape: obstacle_shape(&kind),
                 pose: Isometry3::from_parts(

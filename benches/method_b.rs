@@ -59,6 +59,7 @@ fn bench(c: &mut Criterion) {
     let poses = kin::forward(&model, &body, &qa);
     let at = poses[model.link_id("a_thigh").unwrap()] * Point3::new(0.05, 0.0, 0.045);
     let obstacles = [KnownObstacle {
+        velocity: nalgebra::Vector3::zeros(),
         name: "ball".into(),
         shape: parry3d::shape::SharedShape::ball(0.02),
         pose: Isometry3::from_parts(Translation3::from(at.coords), UnitQuaternion::identity()),

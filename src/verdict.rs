@@ -124,6 +124,9 @@ pub struct Metrics {
     /// m, smallest robot–obstacle clearance seen (infinite without obstacles), and the link.
     pub min_clearance: f64,
     pub min_clearance_link: String,
+    /// Every strike of a cup that was not held: (limb, what it struck, approach speed m/s,
+    /// time s, whether the criterion allows it).
+    pub cup_strikes: Vec<(String, String, f64, f64, bool)>,
     /// (limb, largest pull-off N, shear N, peel N·m) while held.
     pub peak_cup_loads: Vec<(String, f64, f64, f64)>,
     /// s of simulated time run
@@ -328,6 +331,30 @@ pub fn judge(
             m.min_clearance > 0.0,
             measured,
             "clearance > 0".into(),
+        );
+    }
+    if let Some(cs) = &c.cup_strikes {
+        let bad: Vec<String> = m
+            .cup_strikes
+            .iter()
+            .filter(|s| !s.4)
+            .map(|(l, what, v, t, _)| {
+                format!("{l} struck {what} at {:.0} mm/s at {t:.2} s", v * 1e3)
+            })
+            .collect();
+        push(
+            "cup_strikes",
+            bad.is_empty(),
+            if bad.is_empty() {
+                format!("{} strike(s), all where the cup attached", m.cup_strikes.len())
+            } else {
+                bad.join("; ")
+            },
+            format!(
+                "a free cup meets a surface only where it attaches (within {:.0} mm), at most {:.0} mm/s",
+                cs.near * 1e3,
+                cs.max_speed * 1e3
+            ),
         );
     }
     if c.no_stall.is_some() {

@@ -24,6 +24,7 @@ fn floor() -> Vec<(Vector3<f64>, Vector3<f64>)> {
 
 fn sphere(name: &str, r: f64, at: Vector3<f64>) -> KnownObstacle {
     KnownObstacle {
+        velocity: nalgebra::Vector3::zeros(),
         name: name.into(),
         shape: kin::check::obstacle_shape(&ShapeKind::Sphere { radius: r }),
         pose: Isometry3::from_parts(Translation3::from(at), UnitQuaternion::identity()),
@@ -67,6 +68,7 @@ fn clearance_to_a_box_equals_parry_distance_over_every_link_shape() {
     let env = Environment::new(
         floor(),
         vec![KnownObstacle {
+            velocity: nalgebra::Vector3::zeros(),
             name: "b".into(),
             shape: shape.clone(),
             pose,

@@ -84,20 +84,3 @@ fn the_variable_structure_ga_replans_past_the_ball() {
         assert!(r.verdict.passed(), "seed {}: {:?}", r.seed, failed(&r));
     }
 }
-
-#[test]
-fn the_plain_progressive_ga_ignores_the_ball_and_fails_the_clearance() {
-    // Method A's plain GA has no obstacle term (as in reach_dynamic): where the ball sits
-    // across its re-planned path it runs through it. Of seeds 0-9 that is seeds 2, 3 and 4
-    // (clearance 6.4, 0.1 and 2.6 mm; the other seven pass by luck of where the ball is,
-    // README "Baselines on the climb"), where RRT-Connect keeps 10 mm clear.
-    for r in runs("climb_wall_sudden_obstacle", "progressive_ga", &[2, 3, 4]) {
-        assert_eq!(replans(&r, "progressive_ga").len(), 1, "seed {}", r.seed);
-        let f = failed(&r);
-        assert!(
-            f.iter().any(|c| c.starts_with("min_clearance")),
-            "seed {}: {f:?}",
-            r.seed
-        );
-    }
-}

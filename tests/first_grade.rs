@@ -27,6 +27,7 @@ fn setup(radius: f64) -> Setup {
         (-Vector3::x(), Vector3::new(0.30, 0.0, 0.0)),
     ];
     let ball = KnownObstacle {
+        velocity: nalgebra::Vector3::zeros(),
         name: "ball".into(),
         shape: shape_of(&ShapeKind::Sphere { radius }),
         pose: Isometry3::translation(0.105, 0.0, 0.212),

@@ -282,6 +282,7 @@ mod vsga_rules {
         )
         .0;
         let ball = trilimb::kin::check::KnownObstacle {
+            velocity: nalgebra::Vector3::zeros(),
             name: "ball".into(),
             shape: trilimb::kin::check::obstacle_shape(&trilimb::model::ShapeKind::Sphere {
                 radius: 0.08,

@@ -179,6 +179,7 @@ fn limb_a_raised(m: &RobotModel) -> (Isometry3<f64>, Vec<f64>) {
 
 fn ball(at: Vector3<f64>, r: f64) -> KnownObstacle {
     KnownObstacle {
+        velocity: nalgebra::Vector3::zeros(),
         name: "ball".into(),
         shape: parry3d::shape::SharedShape::ball(r as f32),
         pose: Isometry3::from_parts(Translation3::from(at), UnitQuaternion::identity()),
@@ -365,17 +366,38 @@ fn climb_wall_two_cups_puts_cups_a_and_b_on_the_wall_for_every_seed_of_the_set()
         // Limb b moved while the robot hung on one wall cup (a) and one floor cup (c).
         let at = |want: &dyn Fn(&EventKind) -> bool| r.events.iter().position(|e| want(&e.kind));
         let a_on_wall = at(
-            &|k| matches!(k, EventKind::Sim(SimEvent::CupAttached { limb, surface }) if limb == "a" && surface == "wall"),
+            &|k| matches!(k, EventKind::Sim(SimEvent::CupAttached { limb, surface, .. }) if limb == "a" && surface == "wall"),
         );
         let b_released =
             at(&|k| matches!(k, EventKind::Sim(SimEvent::CupReleased { limb }) if limb == "b"));
         let b_on_wall = at(
-            &|k| matches!(k, EventKind::Sim(SimEvent::CupAttached { limb, surface }) if limb == "b" && surface == "wall"),
+            &|k| matches!(k, EventKind::Sim(SimEvent::CupAttached { limb, surface, .. }) if limb == "b" && surface == "wall"),
         );
         assert!(
             matches!((a_on_wall, b_released, b_on_wall), (Some(x), Some(y), Some(z)) if x < y && y < z),
             "seed {}: a on the wall {a_on_wall:?}, b released {b_released:?}, b on the wall {b_on_wall:?}",
             r.seed
         );
+    }
+}
+
+#[test]
+fn a_bar_sweeping_across_the_knees_path_is_avoided_as_it_moves() {
+    // Regression (issue #15): perception froze a moving obstacle at its first pose, so the
+    // second grade never saw it come; with the old build seed 2 of 0-4 lost its cups.
+    // Now it is reported every tick (one latency late), and the checker counts it 1 s
+    // ahead along its velocity.
+    let (m, sc) = load("climb_wall_moving_obstacle");
+    let rs = run_seeds(&m, &sc, &[0, 1, 2, 3, 4]);
+    assert!(failures(&rs).is_empty(), "{:?}", failures(&rs));
+    for r in &rs {
+        // The bar was answered while it moved: the second grade switched on.
+        assert!(
+            phases(r).contains(&ClimbPhase::Two),
+            "seed {}: {:?}",
+            r.seed,
+            phases(r)
+        );
+        assert!(r.metrics.min_clearance >= 0.007, "seed {}", r.seed);
     }
 }

@@ -182,3 +182,43 @@ fn vsga_passes_both_method_a_scenarios_for_ten_seeds() {
         assert!(failed.is_empty(), "{name}: {failed:?}");
     }
 }
+
+#[test]
+fn a_free_cup_that_strikes_the_floor_away_from_where_it_attaches_is_reported_and_judged() {
+    // Regression (issue #15): a cup that met a surface was invisible. Here cup a, once
+    // released and lifted, is lowered 4 mm into the floor where it stood, then carried
+    // 60 mm and set down there, where it attaches: the first touch is a strike away from
+    // the attach, the second one where it attaches.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/step_floor.toml");
+    let text = std::fs::read_to_string(&path).unwrap().replacen(
+        "[[task.step]]\nkind = \"swing\"",
+        "[[task.step]]\nkind = \"swing\"\nlimb = \"a\"\nby = [0.0, 0.0, -0.004]\nlift = 0.02\nduration = 1.5\n[[task.step]]\nkind = \"swing\"",
+        1,
+    );
+    let sc = Scenario::parse(&path, text).unwrap();
+    let model = RobotModel::load(&sc.model_path).unwrap();
+    let r = run(&model, &sc, &RunOptions::default());
+    let strikes: Vec<(f64, f64)> = r
+        .events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::Sim(SimEvent::CupStruck {
+                limb, speed, what, ..
+            }) if limb == "a" && *what == trilimb::sim::Struck::Surface("floor".into()) => {
+                Some((e.time, *speed))
+            }
+            _ => None,
+        })
+        .collect();
+    assert!(strikes.len() >= 2, "{strikes:?}");
+    let c = r
+        .verdict
+        .criteria
+        .iter()
+        .find(|c| c.name == "cup_strikes")
+        .expect("step_floor judges cup strikes");
+    assert!(!c.passed, "{c:?}");
+    // The strike away from the attach is the one that fails it.
+    assert!(r.metrics.cup_strikes.iter().any(|s| !s.4));
+    assert!(r.metrics.cup_strikes.iter().any(|s| s.4));
+}

@@ -29,6 +29,14 @@ pub enum StepLabel {
 pub enum ExecEvent {
     /// A step started.
     Started(StepLabel),
+    /// A step ended with its end conditions met: every cup the plan holds on holding, the
+    /// body `drift` m from its planned pose, and for an attach the face `attach_error` m
+    /// from its target.
+    Finished {
+        step: StepLabel,
+        drift: f64,
+        attach_error: Option<f64>,
+    },
 }
 
 impl std::fmt::Display for ExecEvent {
@@ -52,6 +60,24 @@ impl std::fmt::Display for ExecEvent {
                 }
                 StepLabel::Attach { limb } => write!(f, "attach cup {limb} (vacuum on)"),
             },
+            ExecEvent::Finished {
+                step,
+                drift,
+                attach_error,
+            } => {
+                let what = match step {
+                    StepLabel::Shift { .. } => "shift".to_string(),
+                    StepLabel::Release { limb } => format!("release of cup {limb}"),
+                    StepLabel::Wait { .. } => "hold".to_string(),
+                    StepLabel::Swing { limb, .. } => format!("swing of cup {limb}"),
+                    StepLabel::Attach { limb } => format!("attach of cup {limb}"),
+                };
+                write!(f, "{what} done: body {:.2} mm from its plan", drift * 1e3)?;
+                if let Some(e) = attach_error {
+                    write!(f, ", face {:.2} mm from its target", e * 1e3)?;
+                }
+                Ok(())
+            }
         }
     }
 }

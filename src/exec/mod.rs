@@ -44,6 +44,8 @@ pub struct Output {
     pub events: Vec<ExecEvent>,
     /// What the planner reported while it was called this tick.
     pub report: Report,
+    /// The face error of an attach that just ended, for its Finished event.
+    pending_attach_error: Option<f64>,
 }
 
 /// The step being carried out.
@@ -71,12 +73,48 @@ enum Active {
         start: f64,
         timeout: f64,
         creep: Option<crate::plan::step::Creep>,
+        /// Where the face must grip (world, m).
+        target: Option<Vector3<f64>>,
     },
+}
+
+/// The executor's end-condition limits (scenario `[task]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExecConfig {
+    /// m the measured body may be from its planned pose when a step ends.
+    pub drift_limit: f64,
+    /// m a cup's face may grip from its target.
+    pub attach_tolerance: f64,
+}
+
+impl Default for ExecConfig {
+    fn default() -> Self {
+        ExecConfig {
+            drift_limit: 0.02,
+            attach_tolerance: 0.01,
+        }
+    }
+}
+
+/// The cup and target of an attach step.
+fn attach_of(a: &Active) -> Option<(usize, Option<Vector3<f64>>)> {
+    match a {
+        Active::Attach { limb, target, .. } => Some((*limb, *target)),
+        _ => None,
+    }
 }
 
 /// Carries out a planner's steps.
 #[derive(Debug, Clone, Default)]
 pub struct Executor {
+    config: ExecConfig,
+    /// Per cup: the plan holds on it (it gripped, or held at the start, and was not
+    /// released since). One that lets go fails the task.
+    held: Vec<bool>,
+    /// The step being carried out, as the log names it.
+    label: Option<StepLabel>,
+    /// Where the last ankle swing set its cup down (face, world, m).
+    set_down: Option<Vector3<f64>>,
     /// The body pose the plan holds (world).
     base: Option<Isometry3<f64>>,
     targets: Vec<f64>,
@@ -93,8 +131,11 @@ pub struct Executor {
 }
 
 impl Executor {
-    pub fn new() -> Executor {
-        Executor::default()
+    pub fn new(config: ExecConfig) -> Executor {
+        Executor {
+            config,
+            ..Executor::default()
+        }
     }
 
     /// The planner said the task is done and nothing is left to carry out.
@@ -144,6 +185,7 @@ impl Executor {
             self.targets = obs.q.to_vec();
             self.base = Some(obs.base);
             self.anchors = vec![None; model.limbs.len()];
+            self.held = obs.cups.iter().map(|c| c.holding()).collect();
         }
         let dt = t - self.last_time.unwrap_or(t);
         self.last_time = Some(t);
@@ -173,13 +215,20 @@ impl Executor {
                 }
                 continue;
             };
+            let attach = attach_of(&active);
             self.active = Some(active);
             if self.advance(model, problem, planner, termination, dt, false, &mut out) {
                 self.active = None;
+                if let Some((limb, target)) = attach {
+                    self.held[limb] = true;
+                    self.attached_error(model, obs, limb, target, &mut out);
+                }
+                self.end_step(model, obs, &mut out);
                 continue;
             }
             break;
         }
+        self.check_held(model, obs);
         self.hold_stance(model, obs);
         out.targets = self.targets.clone();
         out.planned_base = self.base;
@@ -234,6 +283,7 @@ impl Executor {
             }
             Step::Release { limb } => {
                 out.cups.push(CupCommand::Release(limb));
+                self.held[limb] = false;
                 (
                     Active::Wait {
                         start: t,
@@ -257,10 +307,12 @@ impl Executor {
                     SwingPath::Ankle(a) => {
                         let poses = kin::forward(model, &base, &self.targets);
                         let start = poses[model.limbs[limb].cup_link].translation.vector;
+                        let normal = obs.cups[limb].normal.unwrap_or(obs.up);
+                        self.set_down = Some(start + a.by - normal * model.cup_geom.face_offset);
                         LimbPath::Ankle(AnklePath {
                             start,
                             goal: start + a.by,
-                            normal: obs.cups[limb].normal.unwrap_or(obs.up),
+                            normal,
                             lift: a.lift,
                             duration: a.duration,
                         })
@@ -290,6 +342,7 @@ impl Executor {
                 limb,
                 timeout,
                 creep,
+                target,
             } => {
                 out.cups.push(CupCommand::Arm(limb));
                 (
@@ -298,6 +351,7 @@ impl Executor {
                         start: t,
                         timeout,
                         creep,
+                        target: target.or(self.set_down),
                     },
                     StepLabel::Attach { limb: name(limb) },
                 )
@@ -406,6 +460,7 @@ impl Executor {
                 start,
                 timeout,
                 creep,
+                target,
             } => {
                 let holding = obs.cups[limb].holding();
                 if let Some(c) = creep.filter(|_| !holding) {
@@ -441,6 +496,7 @@ impl Executor {
                         start,
                         timeout,
                         creep,
+                        target,
                     },
                 )
             }
@@ -483,6 +539,78 @@ impl Executor {
             self.targets[j] = v;
         }
         Ok(())
+    }
+
+    /// A step's end conditions: the body within the drift limit of its plan; logged.
+    fn end_step(&mut self, model: &RobotModel, obs: &Observation, out: &mut Output) {
+        let _ = model;
+        let Some(step) = self.label.take() else {
+            return;
+        };
+        let base = self.base.unwrap_or(obs.base);
+        let drift = (obs.base.translation.vector - base.translation.vector).norm();
+        if drift > self.config.drift_limit && self.failed.is_none() {
+            self.failed = Some(format!(
+                "after the step ({}) the body is {:.1} mm from its plan (limit {:.1} mm)",
+                ExecEvent::Started(step.clone()),
+                drift * 1e3,
+                self.config.drift_limit * 1e3
+            ));
+        }
+        let attach_error = out.pending_attach_error.take();
+        if self.failed.is_none() {
+            out.events.push(ExecEvent::Finished {
+                step,
+                drift,
+                attach_error,
+            });
+        }
+    }
+
+    /// An attach's end condition: the face gripped within the tolerance of its target.
+    fn attached_error(
+        &mut self,
+        model: &RobotModel,
+        obs: &Observation,
+        limb: usize,
+        target: Option<Vector3<f64>>,
+        out: &mut Output,
+    ) {
+        let Some(target) = target else {
+            return;
+        };
+        let face = obs.cups[limb].anchor.unwrap_or(obs.cups[limb].face);
+        let e = (face - target).norm();
+        out.pending_attach_error = Some(e);
+        if e > self.config.attach_tolerance && self.failed.is_none() {
+            self.failed = Some(format!(
+                "cup {} gripped {:.1} mm from its target (tolerance {:.1} mm)",
+                model.limbs[limb].name,
+                e * 1e3,
+                self.config.attach_tolerance * 1e3
+            ));
+        }
+    }
+
+    /// Every cup the plan holds on must still hold: one that let go fails the task.
+    fn check_held(&mut self, model: &RobotModel, obs: &Observation) {
+        if self.failed.is_some() {
+            return;
+        }
+        for (l, held) in self.held.iter().enumerate() {
+            if *held && !obs.cups[l].holding() {
+                let during = self
+                    .label
+                    .clone()
+                    .map(|s| format!(" during the step ({})", ExecEvent::Started(s)))
+                    .unwrap_or_default();
+                self.failed = Some(format!(
+                    "cup {} let go{during} (it is {})",
+                    model.limbs[l].name, obs.cups[l].mode
+                ));
+                return;
+            }
+        }
     }
 
     /// Every holding leg from stance IK of the planned body pose, its ankle held where the

@@ -18,6 +18,8 @@ pub struct KnownObstacle {
     pub name: String,
     pub shape: SharedShape,
     pub pose: Isometry3<f64>,
+    /// Velocity of its centre as perceived (m/s, world); zero for a fixed obstacle.
+    pub velocity: Vector3<f64>,
 }
 
 impl std::fmt::Debug for KnownObstacle {
@@ -26,42 +28,91 @@ impl std::fmt::Debug for KnownObstacle {
             .field("name", &self.name)
             .field("shape", &self.shape.shape_type())
             .field("pose", &self.pose)
+            .field("velocity", &self.velocity)
             .finish()
     }
 }
 
-/// The static world and the known obstacles, with a BVH over the obstacles.
+/// The static world and the known obstacles, with a BVH over every place the checker
+/// counts an obstacle in: where it is, and for a moving one also where it will be over
+/// the prediction horizon.
 pub struct Environment {
     /// Outward normal and a point of each steel plane.
     planes: Vec<(Vector3<f64>, Vector3<f64>)>,
     obstacles: Vec<KnownObstacle>,
-    poses: Vec<Pose>,
+    /// Each BVH leaf: the obstacle it is a place of, and that place.
+    leaves: Vec<(usize, Pose)>,
     bvh: Bvh,
+    /// s ahead a moving obstacle's places reach.
+    horizon: f64,
 }
 
 impl Environment {
-    /// `planes`: (outward normal, point) of each surface (the floor, the wall).
+    /// `planes`: (outward normal, point) of each surface (the floor, the wall). Obstacles
+    /// count where they are.
     pub fn new(
         planes: Vec<(Vector3<f64>, Vector3<f64>)>,
         obstacles: Vec<KnownObstacle>,
     ) -> Environment {
-        let poses: Vec<Pose> = obstacles.iter().map(|o| to_pose(&o.pose)).collect();
-        let aabbs: Vec<Aabb> = obstacles
+        Environment::predicted(planes, obstacles, 0.0, 0)
+    }
+
+    /// As [`Environment::new`], and each moving obstacle also counts at `samples` places
+    /// ahead along its velocity, evenly up to `horizon` s: a short prediction the checker
+    /// keeps every planner clear of.
+    pub fn predicted(
+        planes: Vec<(Vector3<f64>, Vector3<f64>)>,
+        obstacles: Vec<KnownObstacle>,
+        horizon: f64,
+        samples: usize,
+    ) -> Environment {
+        let mut leaves = Vec::new();
+        for (i, o) in obstacles.iter().enumerate() {
+            leaves.push((i, to_pose(&o.pose)));
+            if o.velocity.norm() > 0.0 && horizon > 0.0 {
+                for k in 1..=samples {
+                    let dt = horizon * k as f64 / samples as f64;
+                    let mut p = o.pose;
+                    p.translation.vector += o.velocity * dt;
+                    leaves.push((i, to_pose(&p)));
+                }
+            }
+        }
+        let aabbs: Vec<Aabb> = leaves
             .iter()
-            .zip(&poses)
-            .map(|(o, p)| o.shape.compute_aabb(p))
+            .map(|(i, p)| obstacles[*i].shape.compute_aabb(p))
             .collect();
         let bvh = Bvh::from_leaves(BvhBuildStrategy::default(), &aabbs);
         Environment {
             planes,
             obstacles,
-            poses,
+            leaves,
             bvh,
+            horizon,
         }
     }
 
+    /// The obstacles as perceived (where they are now).
     pub fn obstacles(&self) -> &[KnownObstacle] {
         &self.obstacles
+    }
+
+    /// Every place the checker counts an obstacle in (now, and ahead for a moving one),
+    /// each as an obstacle of its own name that does not move.
+    pub fn places(&self) -> Vec<KnownObstacle> {
+        self.leaves
+            .iter()
+            .map(|(i, p)| KnownObstacle {
+                pose: crate::kin::convert::pose_to_na(p),
+                velocity: Vector3::zeros(),
+                ..self.obstacles[*i].clone()
+            })
+            .collect()
+    }
+
+    /// s ahead the prediction reaches (0: none).
+    pub fn horizon(&self) -> f64 {
+        self.horizon
     }
 
     /// (outward normal, point) of each steel surface.
@@ -319,17 +370,13 @@ fn nearest_obstacle(
         max,
         |node, _| aabb_distance(&aabb, &node.aabb()),
         |leaf, _| {
-            query::distance(
-                pose,
-                shape,
-                &env.poses[leaf as usize],
-                env.obstacles[leaf as usize].shape.as_ref(),
-            )
-            .ok()
-            .map(|d| d.distance)
+            let (i, place) = &env.leaves[leaf as usize];
+            query::distance(pose, shape, place, env.obstacles[*i].shape.as_ref())
+                .ok()
+                .map(|d| d.distance)
         },
     );
-    found.map(|(leaf, d)| (d as f64, leaf as usize))
+    found.map(|(leaf, d)| (d as f64, env.leaves[leaf as usize].0))
 }
 
 fn aabb_distance(a: &Aabb, b: &Aabb) -> f32 {

@@ -233,6 +233,8 @@ impl SwingQuery<'_> {
         let mut path = vec![self.start];
         let mut generations = Vec::new();
         let mut distance = (self.face(&self.start) - task.target).norm();
+        // Every place the shared prediction counts a moving obstacle at.
+        let places = self.env.places();
         for phase in 0..ga.max_phases {
             if distance <= GA_TOLERANCE {
                 break;
@@ -241,16 +243,7 @@ impl SwingQuery<'_> {
                 return Err("the planning budget ran out".into());
             }
             let pp = plan_phase_with(
-                self.model,
-                &task,
-                ga,
-                vs,
-                self.env.obstacles(),
-                false,
-                &self.base,
-                &q,
-                phase,
-                rng,
+                self.model, &task, ga, vs, &places, false, &self.base, &q, phase, rng,
             );
             generations.extend(pp.generations);
             let Some(end) = pp.path.last().copied() else {

@@ -371,9 +371,14 @@ impl Planner for RrtConnect {
     /// re-plan from where the limb is commanded.
     fn solve(&mut self, problem: &Problem, _termination: &Termination) -> Solution {
         self.task.planes = problem.environment.planes().to_vec();
-        let names = |v: &[KnownObstacle]| v.iter().map(|o| o.name.clone()).collect::<Vec<_>>();
+        let names = |v: &[KnownObstacle]| {
+            let mut n: Vec<String> = v.iter().map(|o| o.name.clone()).collect();
+            n.dedup();
+            n
+        };
         let changed = names(problem.environment.obstacles()) != names(&self.known);
-        self.known = problem.environment.obstacles().to_vec();
+        // Every place the shared prediction counts a moving obstacle at.
+        self.known = problem.environment.places();
         let mut s = reach::check_reach(&self.task, problem);
         if changed && self.stage == ReachStage::Reaching && !self.plan_times.is_empty() {
             self.replan = true;

@@ -243,6 +243,7 @@ impl ScriptPlanner {
                 limb: limb(l),
                 timeout: *timeout,
                 creep: None,
+                target: None,
             },
         }
     }

@@ -251,11 +251,14 @@ pub enum Step {
         settle: Option<Settle>,
         approach: Option<f64>,
     },
-    /// Switch a cup's vacuum on and hold (or creep) until it grips, at most `timeout` s.
+    /// Switch a cup's vacuum on and hold (or creep) until it grips, at most `timeout` s;
+    /// it must grip with its face within the executor's attach tolerance of `target`
+    /// (world, m; none: where the swing before it set the cup down).
     Attach {
         limb: usize,
         timeout: f64,
         creep: Option<Creep>,
+        target: Option<Vector3<f64>>,
     },
 }
 

@@ -10,13 +10,13 @@ pub mod messages;
 use crate::model::{RobotModel, ShapeKind};
 use crate::plan::Telemetry;
 use crate::run::{Event, EventKind, RunObserver, Snapshot, WorldInfo};
-use crate::scenario::{ObstacleShape, ObstacleSpec, Scenario};
+use crate::scenario::{ObstacleSpec, Scenario};
 use crate::sim::SimEvent;
 use crate::verdict::{Metrics, Status, Verdict};
 use crate::world::CupMode;
 use foxglove::*;
 use messages::*;
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -379,21 +379,7 @@ fn obstacle_entity(s: &ObstacleSpec, pose: &Isometry3<f64>, t: f64) -> SceneEnti
         &format!("obstacle/{}", s.name),
         false,
     );
-    let kind = match s.shape {
-        ObstacleShape::Sphere => ShapeKind::Sphere {
-            radius: s.radius.unwrap_or(0.0),
-        },
-        ObstacleShape::Capsule => ShapeKind::Capsule {
-            radius: s.radius.unwrap_or(0.0),
-            length: s.length.unwrap_or(0.0),
-        },
-        ObstacleShape::Box => {
-            let z = s.size.unwrap_or([0.0; 3]);
-            ShapeKind::Box {
-                half: Vector3::new(z[0] / 2.0, z[1] / 2.0, z[2] / 2.0),
-            }
-        }
-    };
+    let kind = s.kind();
     add_shape(&mut e, &kind, pose, colour::OBSTACLE);
     e
 }
@@ -640,7 +626,7 @@ impl RunObserver for Recorder {
             }
             let spec = &o.spec;
             let present = o.present;
-            let moving = !spec.path.is_empty();
+            let moving = !spec.path.is_empty() || spec.mass.is_some();
             if present && (!self.obstacles_shown[oi] || moving) {
                 update.entities.push(obstacle_entity(spec, &o.pose, t));
             } else if !present && self.obstacles_shown[oi] {

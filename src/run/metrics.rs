@@ -193,6 +193,44 @@ impl Meter {
                 _ => {}
             }
         }
+        let limits = sc.criteria.cup_strikes;
+        for (i, e) in events.iter().enumerate() {
+            let EventKind::Sim(SimEvent::CupStruck {
+                limb,
+                what,
+                at,
+                speed,
+                ..
+            }) = &e.kind
+            else {
+                continue;
+            };
+            // Allowed: a surface, slowly, where the cup then attaches (measured in the
+            // surface's plane: a tilted cup's rim meets it with the face still above).
+            let attaches_here = |surface: &str| {
+                let n = sim
+                    .surfaces()
+                    .iter()
+                    .find(|s| s.name == surface)
+                    .map_or_else(Vector3::zeros, |s| s.normal);
+                events[i..].iter().any(|later| {
+                    matches!(&later.kind, EventKind::Sim(SimEvent::CupAttached { limb: l, surface: s, at: a })
+                        if l == limb && s == surface
+                            && limits.is_some_and(|c| {
+                                let d = a - at;
+                                (d - n * d.dot(&n)).norm() <= c.near
+                            }))
+                })
+            };
+            let allowed = match what {
+                crate::sim::Struck::Surface(s) => {
+                    limits.is_some_and(|c| *speed <= c.max_speed) && attaches_here(s)
+                }
+                crate::sim::Struck::Obstacle(_) => false,
+            };
+            m.cup_strikes
+                .push((limb.clone(), what.to_string(), *speed, e.time, allowed));
+        }
         for c in sc.criteria.cup_on.iter().flatten() {
             let Some(li) = model.limb_id(&c.limb) else {
                 continue;

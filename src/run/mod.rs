@@ -7,6 +7,7 @@
 pub mod event;
 mod metrics;
 pub mod observe;
+mod perception;
 mod planner;
 
 pub use event::{Event, EventKind};
@@ -16,8 +17,8 @@ pub use observe::{
 };
 pub use planner::{make_planner, planner_kind};
 
-use crate::exec::{self, CupCommand, Executor};
-use crate::kin::check::{Checker, Environment, KnownObstacle};
+use crate::exec::{self, CupCommand, ExecConfig, Executor};
+use crate::kin::check::{Checker, Environment};
 use crate::model::RobotModel;
 use crate::plan::{CupView, Observation, Planner, Problem, Status as PlanStatus, Termination};
 use crate::scenario::Scenario;
@@ -25,6 +26,7 @@ use crate::sim::{JointReading, Sim, SimCommand};
 use crate::verdict::{judge, Metrics, Status, Verdict};
 use metrics::Meter;
 use nalgebra::{Isometry3, Vector3};
+use perception::Perception;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
@@ -76,10 +78,10 @@ pub struct RunState<'m> {
     /// The steel planes (outward normal, point).
     planes: Vec<(Vector3<f64>, Vector3<f64>)>,
     /// What perception has reported, and the environment built from it.
-    perceived: Vec<KnownObstacle>,
+    perception: Perception,
     environment: Environment,
-    /// The names of the obstacles the planner last solved for.
-    planned_for: Option<Vec<String>>,
+    /// The obstacles (name, position) the planner last solved for.
+    planned_for: Option<Vec<(String, Vector3<f64>)>>,
     meter: Meter,
     events: Vec<Event>,
     trajectory: Vec<Vec<f64>>,
@@ -152,7 +154,7 @@ pub fn run_observed(
                 }
             }
             let r = state.read();
-            state.perceive(&r, opts.progress);
+            state.perceive();
             let out = state.plan(&r, opts);
             if !started {
                 started = true;
@@ -200,6 +202,11 @@ impl<'m> RunState<'m> {
         } else {
             Vector3::z()
         };
+        let latency = sc.perception.latency;
+        let config = ExecConfig {
+            drift_limit: sc.task.drift_limit,
+            attach_tolerance: sc.task.attach_tolerance,
+        };
         Ok(RunState {
             model,
             meter: Meter::new(&sim),
@@ -207,10 +214,10 @@ impl<'m> RunState<'m> {
             sc,
             sim,
             planner,
-            executor: Executor::new(),
+            executor: Executor::new(config),
             checker: Checker::new(model),
             planes,
-            perceived: Vec::new(),
+            perception: Perception::new(latency),
             planned_for: None,
             events: Vec::new(),
             trajectory: Vec::new(),
@@ -328,7 +335,9 @@ impl<'m> RunState<'m> {
                 index,
                 spec: o.spec.clone(),
                 present: o.body.is_some(),
-                pose: o.pose_at(t),
+                pose: sim
+                    .obstacle_state(index)
+                    .map_or_else(|| o.pose_at(t), |(pose, _)| pose),
             })
             .collect();
         Readings {
@@ -353,43 +362,39 @@ impl<'m> RunState<'m> {
         }
     }
 
-    /// Perception: an obstacle is known `latency` s after it appeared; it is forgotten when
-    /// it vanishes.
-    fn perceive(&mut self, _r: &Readings, progress: bool) {
+    /// Perception: what the planners know of the obstacles this tick.
+    fn perceive(&mut self) {
         let t = self.sim.time();
-        let latency = self.sc.perception.latency;
-        let mut changed = false;
-        for o in self.sim.obstacles() {
-            if let (Some(at), Some(_)) = (o.spawned_at, o.body) {
-                if t + 1e-9 >= at + latency && !self.perceived.iter().any(|p| p.name == o.spec.name)
-                {
-                    self.perceived.push(KnownObstacle {
-                        name: o.spec.name.clone(),
-                        shape: o.shape(),
-                        pose: o.pose_at(t),
-                    });
-                    changed = true;
-                    self.events.push(Event {
-                        time: t,
-                        kind: EventKind::ObstaclePerceived {
-                            name: o.spec.name.clone(),
-                        },
-                    });
-                }
-            }
+        let change = self.perception.update(&self.sim);
+        for name in change.appeared {
+            self.events.push(Event {
+                time: t,
+                kind: EventKind::ObstaclePerceived { name },
+            });
         }
-        let before = self.perceived.len();
-        let obstacles = self.sim.obstacles();
-        self.perceived.retain(|p| {
-            obstacles
-                .iter()
-                .any(|o| o.spec.name == p.name && o.body.is_some())
-        });
-        changed |= before != self.perceived.len();
-        if changed {
-            self.environment = Environment::new(self.planes.clone(), self.perceived.clone());
+        if change.set || change.moved {
+            let p = &self.sc.perception;
+            self.environment = Environment::predicted(
+                self.planes.clone(),
+                self.perception.known().to_vec(),
+                p.prediction_horizon,
+                p.prediction_samples,
+            );
         }
-        let _ = progress;
+    }
+
+    /// Whether the planner must re-check its task: at the start, when an obstacle appeared
+    /// or vanished, and when one moved `replan_distance` since the last check.
+    fn must_solve(&self) -> bool {
+        let Some(last) = &self.planned_for else {
+            return true;
+        };
+        let known = self.perception.known();
+        known.len() != last.len()
+            || known.iter().zip(last).any(|(k, (name, at))| {
+                k.name != *name
+                    || (k.pose.translation.vector - at).norm() >= self.sc.perception.replan_distance
+            })
     }
 
     /// The planner's solve (at the start and whenever perception changed) and the
@@ -401,7 +406,7 @@ impl<'m> RunState<'m> {
             base: r.base,
             q: &r.q,
             cups: &r.views,
-            obstacles: &self.perceived,
+            obstacles: self.perception.known(),
             up: self.up,
         };
         let budget = self.sc.task.plan_budget;
@@ -410,10 +415,15 @@ impl<'m> RunState<'m> {
             Termination::after(std::time::Duration::from_secs_f64(budget))
                 .or_cancelled(stop.clone())
         };
-        let names: Vec<String> = self.perceived.iter().map(|p| p.name.clone()).collect();
-        if self.planned_for.as_ref() != Some(&names) {
+        if self.must_solve() {
             let first = self.planned_for.is_none();
-            self.planned_for = Some(names);
+            self.planned_for = Some(
+                self.perception
+                    .known()
+                    .iter()
+                    .map(|k| (k.name.clone(), k.pose.translation.vector))
+                    .collect(),
+            );
             let problem = Problem {
                 model: self.model,
                 checker: &self.checker,
@@ -531,7 +541,7 @@ impl<'m> RunState<'m> {
             obstacles: &r.obstacles,
             clearance: r.clearance,
             output: out,
-            perceived: &self.perceived,
+            perceived: self.perception.known(),
         }
     }
 

@@ -190,17 +190,43 @@ pub enum Articulation {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PerceptionSpec {
-    /// s between an obstacle appearing and the planner learning of it
+    /// s between an obstacle appearing and the planner learning of it; every control tick
+    /// after that, perception reports each known obstacle as it was this long ago
     #[serde(default = "default_latency")]
     pub latency: f64,
+    /// s ahead along its perceived velocity that a moving obstacle counts for the checker
+    /// every planner shares (0: only where it is)
+    #[serde(default = "default_prediction_horizon")]
+    pub prediction_horizon: f64,
+    /// places over the prediction horizon a moving obstacle counts at
+    #[serde(default = "default_prediction_samples")]
+    pub prediction_samples: usize,
+    /// m a known obstacle moves (as perceived) before the planner re-checks its task
+    #[serde(default = "default_replan_distance")]
+    pub replan_distance: f64,
 }
 
 impl Default for PerceptionSpec {
     fn default() -> Self {
         PerceptionSpec {
             latency: default_latency(),
+            prediction_horizon: default_prediction_horizon(),
+            prediction_samples: default_prediction_samples(),
+            replan_distance: default_replan_distance(),
         }
     }
+}
+
+fn default_prediction_horizon() -> f64 {
+    1.0
+}
+
+fn default_prediction_samples() -> usize {
+    4
+}
+
+fn default_replan_distance() -> f64 {
+    0.005
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -214,6 +240,13 @@ pub struct TaskSpec {
     /// termination condition stops it.
     #[serde(default = "default_plan_budget")]
     pub plan_budget: f64,
+    /// m: at the end of every step the measured body must be this close to its planned
+    /// pose, or the task fails.
+    #[serde(default = "default_drift_limit")]
+    pub drift_limit: f64,
+    /// m: a cup must grip with its face this close to its target, or the task fails.
+    #[serde(default = "default_attach_tolerance")]
+    pub attach_tolerance: f64,
     #[serde(default)]
     pub step: Vec<Step>,
     /// The reach task of the GA planners.
@@ -327,6 +360,7 @@ pub enum ObstacleShape {
     Sphere,
     Box,
     Capsule,
+    Cylinder,
 }
 
 /// One scheduled sudden obstacle.
@@ -335,13 +369,13 @@ pub enum ObstacleShape {
 pub struct ObstacleSpec {
     pub name: String,
     pub shape: ObstacleShape,
-    /// m (sphere, capsule)
+    /// m (sphere, capsule, cylinder)
     #[serde(default)]
     pub radius: Option<f64>,
     /// m, full size (box)
     #[serde(default)]
     pub size: Option<[f64; 3]>,
-    /// m, length of the capsule's cylinder part (along its z)
+    /// m, length of the capsule's cylinder part, or of the cylinder (along its z)
     #[serde(default)]
     pub length: Option<f64>,
     /// s
@@ -362,6 +396,39 @@ pub struct ObstacleSpec {
     pub path: Vec<Waypoint>,
     #[serde(default = "default_friction")]
     pub friction: f64,
+    /// kg: a dynamic body (dropped or thrown: gravity, contacts with the robot, the floor
+    /// and the wall) instead of a fixed or path-driven one; no `path` then.
+    #[serde(default)]
+    pub mass: Option<f64>,
+    /// m/s, world: a dynamic obstacle's velocity at its spawn.
+    #[serde(default)]
+    pub velocity: Option<[f64; 3]>,
+}
+
+impl ObstacleSpec {
+    /// The obstacle as a model primitive (its frame: the obstacle's pose).
+    pub fn kind(&self) -> crate::model::ShapeKind {
+        use crate::model::ShapeKind;
+        let r = self.radius.unwrap_or(0.0);
+        let l = self.length.unwrap_or(0.0);
+        match self.shape {
+            ObstacleShape::Sphere => ShapeKind::Sphere { radius: r },
+            ObstacleShape::Capsule => ShapeKind::Capsule {
+                radius: r,
+                length: l,
+            },
+            ObstacleShape::Cylinder => ShapeKind::Cylinder {
+                radius: r,
+                length: l,
+            },
+            ObstacleShape::Box => {
+                let z = self.size.unwrap_or([0.0; 3]);
+                ShapeKind::Box {
+                    half: nalgebra::Vector3::new(z[0] / 2.0, z[1] / 2.0, z[2] / 2.0),
+                }
+            }
+        }
+    }
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -414,6 +481,23 @@ pub struct Criteria {
     pub surface_clearance: Option<f64>,
     /// At the end, these cups hold on the named surface within `tolerance` of `target`.
     pub cup_on: Option<Vec<CupOn>>,
+    /// A cup that is not held may meet a surface only where it then attaches (within
+    /// `near` m), and no faster than `max_speed` m/s along the surface normal; it may
+    /// never strike an obstacle.
+    pub cup_strikes: Option<CupStrikes>,
+}
+
+/// See [`Criteria::cup_strikes`].
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CupStrikes {
+    pub max_speed: f64,
+    #[serde(default = "default_strike_near")]
+    pub near: f64,
+}
+
+fn default_strike_near() -> f64 {
+    0.01
 }
 
 /// Where a cup must end up: attached to `surface` (`floor` or `wall`), its face within
@@ -473,6 +557,7 @@ impl Criteria {
             self.min_clearance.is_some(),
             self.surface_clearance.is_some(),
             listed(&self.cup_on),
+            self.cup_strikes.is_some(),
         ]
         .iter()
         .filter(|b| **b)
@@ -605,7 +690,7 @@ impl Scenario {
                         o.radius = None;
                         o.length = None;
                     }
-                    ObstacleShape::Capsule => {
+                    ObstacleShape::Capsule | ObstacleShape::Cylinder => {
                         o.radius = Some(r0);
                         o.length = Some(2.0 * r0);
                         o.size = None;
@@ -1115,13 +1200,14 @@ impl Validator<'_> {
                     })?;
                     self.positive(&format!("{k}.radius"), r)?;
                 }
-                ObstacleShape::Capsule => {
+                ObstacleShape::Capsule | ObstacleShape::Cylinder => {
+                    let what = format!("{:?}", o.shape).to_lowercase();
                     let r = o.radius.ok_or_else(|| {
-                        self.bad(&format!("{k}.radius"), "a capsule needs `radius`")
+                        self.bad(&format!("{k}.radius"), format!("a {what} needs `radius`"))
                     })?;
                     self.positive(&format!("{k}.radius"), r)?;
                     let l = o.length.ok_or_else(|| {
-                        self.bad(&format!("{k}.length"), "a capsule needs `length`")
+                        self.bad(&format!("{k}.length"), format!("a {what} needs `length`"))
                     })?;
                     self.positive(&format!("{k}.length"), l)?;
                 }
@@ -1131,6 +1217,28 @@ impl Validator<'_> {
                         .ok_or_else(|| self.bad(&format!("{k}.size"), "a box needs `size`"))?;
                     for (j, v) in s.iter().enumerate() {
                         self.positive(&format!("{k}.size[{j}]"), *v)?;
+                    }
+                }
+            }
+            if let Some(m) = o.mass {
+                self.positive(&format!("{k}.mass"), m)?;
+                if !o.path.is_empty() {
+                    return Err(self.bad(
+                        &format!("{k}.mass"),
+                        "a dynamic obstacle (with `mass`) moves by physics: it takes no `path`",
+                    ));
+                }
+            }
+            if let Some(v) = o.velocity {
+                if o.mass.is_none() {
+                    return Err(self.bad(
+                        &format!("{k}.velocity"),
+                        "only a dynamic obstacle (with `mass`) has a starting `velocity`",
+                    ));
+                }
+                for (j, x) in v.iter().enumerate() {
+                    if !x.is_finite() {
+                        return Err(self.bad(&format!("{k}.velocity[{j}]"), "must be finite"));
                     }
                 }
             }
@@ -1171,6 +1279,10 @@ impl Validator<'_> {
         }
         if let Some(v) = c.max_body_drift {
             self.positive("criteria.max_body_drift", v)?;
+        }
+        if let Some(v) = c.cup_strikes {
+            self.positive("criteria.cup_strikes.max_speed", v.max_speed)?;
+            self.positive("criteria.cup_strikes.near", v.near)?;
         }
         if let Some(v) = c.max_tracking_error_deg {
             self.positive("criteria.max_tracking_error_deg", v)?;
@@ -1353,6 +1465,14 @@ fn default_iterations() -> usize {
 fn default_latency() -> f64 {
     0.1
 }
+fn default_drift_limit() -> f64 {
+    0.02
+}
+
+fn default_attach_tolerance() -> f64 {
+    0.01
+}
+
 fn default_plan_budget() -> f64 {
     5.0
 }

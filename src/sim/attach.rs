@@ -196,6 +196,7 @@ impl Sim {
             SimEvent::CupAttached {
                 limb: model.limbs[limb].name.clone(),
                 surface: name,
+                at: face,
             },
         );
     }
@@ -230,6 +231,8 @@ impl Sim {
         }
         for (li, joint, kind, load, limit) in lost {
             self.world.remove_impulse_joint(joint);
+            self.cups[li].touching = self.cups[li].state.surface();
+            self.cups[li].resting = super::RESTING_STEPS;
             self.cups[li].state = CupState::Lost;
             self.cups[li].lost = Some((kind, load));
             let t = self.time();

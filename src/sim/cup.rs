@@ -174,6 +174,12 @@ pub struct Cup {
     pub ankle_at: Option<Vector3<f64>>,
     /// The load that broke it, if it was lost.
     pub lost: Option<(LoadKind, f64)>,
+    /// The surface the cup touched at the last step while not held (a strike starts when
+    /// this goes from none to some).
+    pub touching: Option<usize>,
+    /// Physics steps left in which a just-released (or lost) cup counts as still resting
+    /// where it held: its contacts with the plate come back a step after the joint goes.
+    pub(super) resting: u32,
     /// The joint's force and moment (frame 1) of the last steps, newest last: `load` is
     /// read off their mean (`CupParams::load_window`).
     window: std::collections::VecDeque<(Vector3<f64>, Vector3<f64>)>,
@@ -189,6 +195,8 @@ impl Cup {
             attached_at: None,
             ankle_at: None,
             lost: None,
+            touching: None,
+            resting: 0,
             window: std::collections::VecDeque::new(),
         }
     }

@@ -1,7 +1,9 @@
 //! What the physics reports: obstacles appearing and vanishing, cups gripping, letting go
 //! and breaking loose, brakes, stalls, a blow-up. Planner and run events live elsewhere.
 
+use super::contact::Struck;
 use super::LoadKind;
+use nalgebra::Vector3;
 
 /// Something that happened in the physics.
 #[derive(Debug, Clone, PartialEq)]
@@ -19,6 +21,8 @@ pub enum SimEvent {
     CupAttached {
         limb: String,
         surface: String,
+        /// Where the face was put (world, m).
+        at: Vector3<f64>,
     },
     CupReleased {
         limb: String,
@@ -29,6 +33,18 @@ pub enum SimEvent {
         kind: LoadKind,
         load: f64,
         limit: f64,
+    },
+    /// A cup that was not held met a surface or an obstacle: its approach speed (m/s,
+    /// into the surface, the step before), the contact impulse of that step (N·s), and
+    /// whether its vacuum was on (an attach approach).
+    CupStruck {
+        limb: String,
+        what: Struck,
+        /// Where the face was (world, m).
+        at: Vector3<f64>,
+        speed: f64,
+        impulse: f64,
+        armed: bool,
     },
     BrakeEngaged {
         limb: String,
@@ -53,9 +69,11 @@ impl std::fmt::Display for SimEvent {
             SimEvent::CupAttaching { limb, surface } => {
                 write!(f, "cup {limb} attaching to {surface} (vacuum building)")
             }
-            SimEvent::CupAttached { limb, surface } => {
-                write!(f, "cup {limb} attached to {surface}")
-            }
+            SimEvent::CupAttached { limb, surface, at } => write!(
+                f,
+                "cup {limb} attached to {surface} at ({:.3}, {:.3}, {:.3}) m",
+                at.x, at.y, at.z
+            ),
             SimEvent::CupReleased { limb } => write!(f, "cup {limb} released"),
             SimEvent::CupLost {
                 limb,
@@ -72,6 +90,23 @@ impl std::fmt::Display for SimEvent {
                     limit
                 )
             }
+            SimEvent::CupStruck {
+                limb,
+                what,
+                speed,
+                impulse,
+                armed,
+                at,
+            } => write!(
+                f,
+                "cup {limb} struck {what} at {:.1} mm/s ({:.3} N·s{}) at ({:.3}, {:.3}, {:.3}) m",
+                speed * 1e3,
+                impulse,
+                if *armed { ", vacuum on" } else { "" },
+                at.x,
+                at.y,
+                at.z
+            ),
             SimEvent::BrakeEngaged { limb } => write!(f, "ankle brake {limb} engaged"),
             SimEvent::BrakeReleased { limb } => write!(f, "ankle brake {limb} released"),
             SimEvent::WormStalled { joint, error_deg } => {

@@ -9,12 +9,14 @@
 
 mod attach;
 mod build;
+mod contact;
 mod cup;
 mod event;
 pub mod obstacle;
 mod servo;
 
 pub use attach::AttachBlocker;
+pub use contact::Struck;
 pub use cup::{Cup, CupLoad, CupState, LoadKind, Surface};
 pub use event::SimEvent;
 
@@ -36,10 +38,15 @@ pub mod groups {
         InteractionGroups::new(ROBOT, ENV.union(OBSTACLE), InteractionTestMode::And)
     }
     pub fn env() -> InteractionGroups {
-        InteractionGroups::new(ENV, ROBOT, InteractionTestMode::And)
+        InteractionGroups::new(ENV, ROBOT.union(OBSTACLE), InteractionTestMode::And)
     }
+    /// Fixed and path-driven obstacles meet only the robot.
     pub fn obstacle() -> InteractionGroups {
         InteractionGroups::new(OBSTACLE, ROBOT, InteractionTestMode::And)
+    }
+    /// Dynamic obstacles meet the robot, the floor and the wall.
+    pub fn dynamic_obstacle() -> InteractionGroups {
+        InteractionGroups::new(OBSTACLE, ROBOT.union(ENV), InteractionTestMode::And)
     }
 }
 
@@ -140,6 +147,10 @@ pub struct Sim {
 
 /// Joint angular impulse (per substep) to moment (N·m): see `check_cup_loads`.
 pub const ANGULAR_IMPULSE_TO_MOMENT: f64 = 0.5;
+
+/// Physics steps a cup that just let go counts as resting where it held (see
+/// [`Cup::resting`]).
+pub const RESTING_STEPS: u32 = 3;
 
 /// Largest speed (m/s) of a robot link before the run counts as blown up.
 pub const DIVERGED_SPEED: f64 = 50.0;
@@ -282,6 +293,11 @@ impl Sim {
         &self.surfaces
     }
 
+    /// Obstacle `i`'s pose (world) and velocity (m/s) now, while it is present.
+    pub fn obstacle_state(&self, i: usize) -> Option<(Isometry3<f64>, Vector3<f64>)> {
+        self.obstacles[i].state(&self.world, self.time())
+    }
+
     /// The scheduled obstacles, present or not.
     pub fn obstacles(&self) -> &[Obstacle] {
         &self.obstacles
@@ -344,6 +360,9 @@ impl Sim {
             self.world.remove_impulse_joint(joint);
         }
         if !matches!(self.cups[limb].state, CupState::Free) {
+            // Released where it holds: it rests on its plate, it does not strike it.
+            self.cups[limb].touching = self.cups[limb].state.surface();
+            self.cups[limb].resting = RESTING_STEPS;
             self.cups[limb].state = CupState::Free;
             let t = self.time();
             self.emit(
@@ -397,9 +416,11 @@ impl Sim {
             self.obstacles[i].drive(&mut self.world, t + self.dt);
         }
         self.advance_worms(model);
+        let before = self.cup_velocities(model);
         self.world.step();
         self.steps += 1;
         self.check_cup_loads(model);
+        self.check_cup_strikes(model, &before);
         self.check_divergence();
     }
 

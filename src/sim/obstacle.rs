@@ -1,8 +1,9 @@
 //! Sudden obstacles: real rapier bodies spawned and removed on the scenario's schedule.
 
 use super::groups;
-use crate::kin::convert::pose_to_glam;
-use crate::scenario::{ObstacleShape, ObstacleSpec};
+use crate::kin::convert::{pose_to_glam, pose_to_na, vec_to_glam, vec_to_na};
+use crate::kin::shape::{shape_frame, shape_of};
+use crate::scenario::ObstacleSpec;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 
@@ -50,37 +51,45 @@ impl Obstacle {
         Isometry3::from_parts(Translation3::from(p), rot)
     }
 
+    /// Its collision shape, in the shape's own frame ([`Obstacle::shape_pose`]).
     pub fn shape(&self) -> SharedShape {
-        let s = &self.spec;
-        match s.shape {
-            ObstacleShape::Sphere => SharedShape::ball(s.radius.unwrap_or(0.0) as f32),
-            ObstacleShape::Capsule => SharedShape::capsule_z(
-                (s.length.unwrap_or(0.0) / 2.0) as f32,
-                s.radius.unwrap_or(0.0) as f32,
-            ),
-            ObstacleShape::Box => {
-                let z = s.size.unwrap_or([0.0; 3]);
-                SharedShape::cuboid(
-                    (z[0] / 2.0) as f32,
-                    (z[1] / 2.0) as f32,
-                    (z[2] / 2.0) as f32,
-                )
-            }
-        }
+        shape_of(&self.spec.kind())
+    }
+
+    /// The pose of its collision shape (world) when the obstacle is at `pose`: parry's
+    /// cylinders lie along y, the scenario's along z.
+    pub fn shape_pose(&self, pose: &Isometry3<f64>) -> Isometry3<f64> {
+        pose * shape_frame(&self.spec.kind())
     }
 
     /// Inserts the obstacle's body into the world at time `t`.
     pub fn spawn(&mut self, world: &mut PhysicsWorld, t: f64) {
         let pose = pose_to_glam(&self.pose_at(t));
-        let builder = if self.spec.path.is_empty() {
-            RigidBodyBuilder::fixed()
-        } else {
-            RigidBodyBuilder::kinematic_position_based()
+        let builder = match (self.spec.mass, self.spec.path.is_empty()) {
+            (Some(_), _) => RigidBodyBuilder::dynamic()
+                .linvel(vec_to_glam(&Vector3::from(
+                    self.spec.velocity.unwrap_or([0.0; 3]),
+                )))
+                .can_sleep(false),
+            (None, true) => RigidBodyBuilder::fixed(),
+            (None, false) => RigidBodyBuilder::kinematic_position_based(),
         };
         let body = world.insert_body(builder.pose(pose));
-        let collider = ColliderBuilder::new(self.shape())
-            .friction(self.spec.friction as f32)
-            .collision_groups(groups::obstacle());
+        let kind = self.spec.kind();
+        let mut collider = ColliderBuilder::new(self.shape())
+            .position(pose_to_glam(&shape_frame(&kind)))
+            .friction(self.spec.friction as f32);
+        collider = match self.spec.mass {
+            // A dynamic obstacle meets the floor and the wall too; its mass is the
+            // scenario's, spread as the shape's uniform density.
+            Some(m) => {
+                let volume = collider.shape.mass_properties(1.0).mass() as f64;
+                collider
+                    .density((m / volume.max(1e-12)) as f32)
+                    .collision_groups(groups::dynamic_obstacle())
+            }
+            None => collider.collision_groups(groups::obstacle()),
+        };
         world.insert_collider(collider, Some(body));
         self.body = Some(body);
         self.spawned_at = Some(t);
@@ -102,11 +111,21 @@ impl Obstacle {
         }
     }
 
-    /// World velocity of the obstacle's centre (m/s), for reports.
-    pub fn speed(&self, world: &PhysicsWorld) -> f64 {
-        self.body
-            .and_then(|h| world.bodies.get(h))
-            .map(|b| b.linvel().length() as f64)
-            .unwrap_or(0.0)
+    /// Its body's pose (world) and the velocity of its centre (m/s) at simulated time `t`,
+    /// while it is present: a dynamic body's own velocity, a path's slope, zero when fixed.
+    pub fn state(&self, world: &PhysicsWorld, t: f64) -> Option<(Isometry3<f64>, Vector3<f64>)> {
+        let b = world.bodies.get(self.body?)?;
+        if b.is_dynamic() {
+            return Some((pose_to_na(b.position()), vec_to_na(b.linvel())));
+        }
+        // Fixed and kinematic bodies are where their schedule puts them (exactly, in f64).
+        let v = if self.spec.path.is_empty() {
+            Vector3::zeros()
+        } else {
+            let h = 1e-3;
+            (self.pose_at(t + h).translation.vector - self.pose_at(t - h).translation.vector)
+                / (2.0 * h)
+        };
+        Some((self.pose_at(t), v))
     }
 }

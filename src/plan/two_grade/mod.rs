@@ -34,17 +34,17 @@
 
 pub mod first_grade;
 pub mod motion;
+mod objective;
 pub mod params;
+mod swing;
 
-pub use first_grade::{
-    first_grade, hold, two_cup_peel, FirstGrade, Invalid, MoveProblem, Objective, StanceCup,
-};
+pub use first_grade::{first_grade, hold, two_cup_peel, FirstGrade, MoveProblem, StanceCup};
 pub use motion::MovePlan;
+pub use objective::{Invalid, Objective};
 pub use params::{ClimbMove, TwoGradeParams};
 
-use super::climb_replan::{Avoidance, SwingQuery, GOAL_CLEARANCE};
+use super::climb_replan::Avoidance;
 use super::compliance::{Compliance, RuleBase};
-use super::spline::CubicSpline;
 use super::step::{Blend, BodyGoal, Creep, LimbPath, Step, SwingPath};
 use super::{
     ClimbPhase, Next, Param, PlanEvent, Planner, PlannerKind, Problem, Report, Solution, Status,
@@ -52,8 +52,7 @@ use super::{
 };
 use crate::kin;
 use crate::kin::check::KnownObstacle;
-use first_grade::clearance_links;
-use motion::{limb_clearance, path_clearance, resume_spline};
+use motion::path_clearance;
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -75,8 +74,8 @@ enum MoveStage {
 #[derive(Debug, Clone, Default)]
 struct Grade2 {
     on: bool,
-    /// The obstacles the path ahead was last checked against.
-    checked: Vec<String>,
+    /// The obstacles (name, position) the path ahead was last checked against.
+    checked: Vec<(String, Vector3<f64>)>,
     /// The controller of the moving limb, built when the second grade switches on.
     compliance: Option<Compliance>,
     since: f64,
@@ -99,7 +98,7 @@ pub struct TwoGrade {
     plan: Option<MovePlan>,
     grade2: Grade2,
     /// Obstacles the swing has been taken past (phase 3, or a baseline's re-plan).
-    handled: Vec<String>,
+    handled: Vec<(String, Vector3<f64>)>,
     /// Every generation of every move's first grade.
     pub history: Vec<GenerationStat>,
     /// Compliance ticks executed.
@@ -292,6 +291,7 @@ impl TwoGrade {
                     speed: p.creep_speed,
                     max_press: p.max_press,
                 }),
+                target: Some(mv.target),
             },
             Step::Wait { duration: p.settle },
         ];
@@ -299,272 +299,83 @@ impl TwoGrade {
         self.grade2 = Grade2::default();
         Ok(steps)
     }
+}
 
-    /// The second grade, one tick: switch on when the path ahead is threatened, bend the
-    /// limb, slow the clock near the obstacle, hand back (phase 3) once clear.
-    fn comply(
-        &mut self,
-        problem: &Problem,
-        swing: &mut SwingState,
-        active: &[KnownObstacle],
-        report: &mut Report,
-    ) -> SwingControl {
-        let model = problem.model;
-        let obs = problem.start;
-        let p = self.params;
-        let li = swing.limb;
-        let Some(plan) = self.plan.clone() else {
-            return SwingControl::Fail("no plan".into());
+/// The obstacles a swing must answer: those not yet handled, or handled but moved since
+/// (`recheck_distance`); where they are now, and every place the checker's prediction
+/// counts them at.
+pub(super) struct Threats {
+    pub now: Vec<KnownObstacle>,
+    pub places: Vec<KnownObstacle>,
+    /// Every one of them was handled before (and has moved since): the path ahead is
+    /// threatened only if it comes within the hand-back's own clearance, so that a moving
+    /// obstacle does not toggle the second grade on and off.
+    pub handled_before: bool,
+}
+
+impl Threats {
+    fn of(tg: &TwoGrade, problem: &Problem) -> Threats {
+        let active = |o: &KnownObstacle| {
+            tg.handled.iter().all(|(n, at)| {
+                *n != o.name
+                    || (o.pose.translation.vector - at).norm() >= tg.params.recheck_distance
+            })
         };
-        let LimbPath::Spline(spline) = &swing.path else {
-            return SwingControl::Follow { rate: 1.0 };
-        };
-        let approach_at = swing.approach.unwrap_or(spline.duration());
-        let s = swing.s;
-        // The rest of the path only shrinks as the spline runs, so whether it is
-        // threatened changes only when the set of obstacles does.
-        let names: Vec<String> = active.iter().map(|o| o.name.clone()).collect();
-        if !self.grade2.on && names != self.grade2.checked {
-            self.grade2.checked = names.clone();
-            let ahead = path_clearance(
-                model,
-                &plan.objective.base,
-                &plan.objective.q,
-                li,
-                spline,
-                s,
-                active,
-            );
-            if ahead < p.threat_clearance {
-                self.grade2.on = true;
-                self.grade2.since = obs.time;
-                self.grade2.compliance = self
-                    .rules
-                    .clone()
-                    .map(|rules| Compliance::new(model, rules, li));
-                report.events.push(PlanEvent::SwingPhase {
-                    phase: ClimbPhase::Two,
-                    limb: model.limbs[li].name.clone(),
-                    clearance: Some(ahead),
-                    path_clearance: None,
-                    obstacles: names,
-                });
-            }
+        let now: Vec<KnownObstacle> = problem
+            .environment
+            .obstacles()
+            .iter()
+            .filter(|o| active(o))
+            .cloned()
+            .collect();
+        let names: Vec<&str> = now.iter().map(|o| o.name.as_str()).collect();
+        let places = problem
+            .environment
+            .places()
+            .into_iter()
+            .filter(|o| names.contains(&o.name.as_str()))
+            .collect();
+        let handled_before = now
+            .iter()
+            .all(|o| tg.handled.iter().any(|(n, _)| *n == o.name));
+        Threats {
+            now,
+            places,
+            handled_before,
         }
-        let Some(comp) = self.grade2.compliance.as_ref().filter(|_| self.grade2.on) else {
-            return SwingControl::Follow { rate: 1.0 };
-        };
-        let here = limb_clearance(model, &obs.base, obs.q, li, active);
-        let poses = kin::forward(model, &obs.base, obs.q);
-        let tick = comp.tick(model, &poses, active);
-        for k in 0..3 {
-            swing.offset[k] += tick.dq[k];
-        }
-        self.grade2.ticks += 1;
-        self.compliance_ticks += 1;
-        let mut rate =
-            ((here - p.stop_clearance) / (p.threat_clearance - p.stop_clearance)).clamp(0.0, 1.0);
-        // Never approach the wall bent: wait at the approach knot.
-        if s >= approach_at {
-            rate = 0.0;
-        }
-        report.telemetry.push(Telemetry::Compliance(tick));
-        if here >= p.resume_clearance && self.grade2.ticks % 5 == 0 {
-            // Phase 3: the first grade takes over with a spline from where the limb is
-            // commanded through the knots still ahead, the compliance's bend fading out by
-            // the approach knot, or by a later one on the wall normal (20, then 10 mm out)
-            // when the obstacle sits by the first; only if that spline is clear.
-            let times = spline.times();
-            let last = times.len().saturating_sub(1);
-            let mut found = None;
-            for (until, &at) in times.iter().enumerate().take(last).skip(plan.approach_knot) {
-                let resumed = resume_spline(&p, spline, &swing.offset, s, at);
-                let clear = path_clearance(
-                    model,
-                    &plan.objective.base,
-                    &plan.objective.q,
-                    li,
-                    &resumed,
-                    0.0,
-                    active,
-                );
-                // A later knot skips part of the approach: it must leave the baselines'
-                // goal clearance, not just the hand-back's.
-                let need = if until == plan.approach_knot {
-                    p.resume_path_clearance
-                } else {
-                    p.resume_path_clearance.max(GOAL_CLEARANCE)
-                };
-                if clear >= need {
-                    found = Some((resumed, clear, at));
-                    break;
-                }
-            }
-            if let Some((resumed, clear, at)) = found {
-                let after = times.iter().filter(|&&t| t > at.max(s) + 1e-9).count();
-                let knot = resumed.times().len() - 1 - after;
-                let mut np = plan.clone();
-                np.approach_knot = knot;
-                np.spline = resumed.clone();
-                self.plan = Some(np);
-                self.grade2 = Grade2 {
-                    announced: true,
-                    ..Grade2::default()
-                };
-                self.handled.extend(active.iter().map(|o| o.name.clone()));
-                report.events.push(PlanEvent::SwingPhase {
-                    phase: ClimbPhase::Three,
-                    limb: model.limbs[li].name.clone(),
-                    clearance: Some(here),
-                    path_clearance: Some(clear),
-                    obstacles: active.iter().map(|o| o.name.clone()).collect(),
-                });
-                swing.approach = Some(resumed.times()[knot.min(resumed.times().len() - 1)]);
-                swing.path = LimbPath::Spline(resumed);
-                swing.s = 0.0;
-                swing.offset = [0.0; 3];
-                return SwingControl::Follow { rate: 0.0 };
-            }
-        }
-        if obs.time - self.grade2.since > p.compliance_timeout {
-            return SwingControl::Fail(format!(
-                "second grade: no clear way on after {} s ({:.1} mm from the obstacle)",
-                p.compliance_timeout,
-                here * 1e3
-            ));
-        }
-        SwingControl::Follow { rate }
     }
 
-    /// A baseline's answer to a threatening obstacle: the rest of the swing re-planned
-    /// from where the limb is commanded to the first approach knot that is clear of the
-    /// obstacle, then the approach knots after it as planned; the obstacles it was
-    /// planned around count as handled.
-    fn replan(
-        &mut self,
-        problem: &Problem,
-        swing: &mut SwingState,
-        ahead: f64,
-        active: &[KnownObstacle],
-        termination: &Termination,
-        report: &mut Report,
-    ) -> SwingControl {
-        let model = problem.model;
-        let p = self.params;
-        let li = swing.limb;
-        let Some(plan) = self.plan.clone() else {
-            return SwingControl::Fail("no plan".into());
-        };
-        let LimbPath::Spline(spline) = &swing.path else {
-            return SwingControl::Follow { rate: 1.0 };
-        };
-        let limb = &model.limbs[li];
-        let start: [f64; 3] = limb.worm.map(|j| problem.targets[j]);
-        let mut q = plan.objective.q.clone();
-        for (j, v) in q.iter_mut().enumerate() {
-            if model.joints[j].limb != li {
-                *v = problem.targets[j];
-            }
+    /// m the path ahead must keep from these obstacles before an answer is needed.
+    pub fn threshold(&self, p: &TwoGradeParams) -> f64 {
+        if self.handled_before {
+            p.resume_path_clearance
+        } else {
+            p.threat_clearance
         }
-        let clearance = match self.avoidance {
-            Avoidance::Rrt(r) => r.clearance,
-            _ => 0.0,
-        };
-        let mut query = SwingQuery {
-            model,
-            checker: problem.checker,
-            env: problem.environment,
-            base: plan.objective.base,
-            q,
-            limb: li,
-            start,
-            goal: start,
-            clearance,
-            links: clearance_links(model, li),
-        };
-        let who = self.avoidance.planner_kind();
-        // The goal: the first approach knot `GOAL_CLEARANCE` clear of every known
-        // obstacle (the objective's first one may be where the obstacle appeared), else
-        // the clearest of them; the rest of the approach follows as planned.
-        let knots_all = spline.knots();
-        let candidates = plan.approach_knot
-            ..knots_all
-                .len()
-                .saturating_sub(1)
-                .max(plan.approach_knot + 1);
-        let as_q = |k: usize| [knots_all[k][0], knots_all[k][1], knots_all[k][2]];
-        let clear: Vec<(usize, f64)> = candidates
-            .map(|k| (k, query.obstacle_clearance(&as_q(k))))
-            .collect();
-        let chosen = clear
-            .iter()
-            .find(|(_, c)| *c >= GOAL_CLEARANCE)
-            .or_else(|| clear.iter().max_by(|a, b| a.1.total_cmp(&b.1)))
-            .map_or(plan.approach_knot, |(k, _)| *k);
-        query.goal = as_q(chosen);
-        let t0 = std::time::Instant::now();
-        let found = query.plan(&self.avoidance, &mut self.rng, termination);
-        let took = t0.elapsed().as_secs_f64();
-        report.plan_time = Some(took);
-        let names: Vec<String> = active.iter().map(|o| o.name.clone()).collect();
-        let r = match found {
-            Ok(r) => r,
-            Err(e) => {
-                return SwingControl::Fail(format!(
-                    "{who}: the path ahead passes {:.1} mm from {} and re-planning failed: {e}",
-                    ahead.max(0.0) * 1e3,
-                    names.join(", ")
-                ))
-            }
-        };
-        report
-            .telemetry
-            .extend(r.generations.iter().cloned().map(Telemetry::Generation));
-        let mut knots: Vec<Vec<f64>> = r.path.iter().map(|c| c.to_vec()).collect();
-        let approach_knot = knots.len() - 1;
-        knots.extend(spline.knots()[chosen + 1..].iter().cloned());
-        let new = CubicSpline::paced(&knots, p.exec_speed, 0.05);
-        let mut qp = plan.objective.q.clone();
-        let cup_path = knots
-            .iter()
-            .map(|k| {
-                for (&j, v) in limb.worm.iter().zip(k) {
-                    qp[j] = *v;
-                }
-                kin::cup_face(
-                    model,
-                    &kin::forward(model, &plan.objective.base, &qp),
-                    limb.cup_link,
-                )
-                .0
+    }
+
+    pub fn names(&self) -> Vec<String> {
+        self.now.iter().map(|o| o.name.clone()).collect()
+    }
+}
+
+/// Each obstacle's name and position.
+pub(super) fn positions(obstacles: &[KnownObstacle]) -> Vec<(String, Vector3<f64>)> {
+    obstacles
+        .iter()
+        .map(|o| (o.name.clone(), o.pose.translation.vector))
+        .collect()
+}
+
+impl TwoGrade {
+    /// Whether the threatening obstacles appeared, vanished or moved `recheck_distance`
+    /// since the path ahead was last checked against them.
+    pub(super) fn changed_since_check(&self, now: &[KnownObstacle]) -> bool {
+        now.len() != self.grade2.checked.len()
+            || now.iter().zip(&self.grade2.checked).any(|(o, (n, at))| {
+                o.name != *n
+                    || (o.pose.translation.vector - at).norm() >= self.params.recheck_distance
             })
-            .collect::<Vec<_>>();
-        report.events.push(PlanEvent::Replanned {
-            planner: who,
-            ahead,
-            obstacles: names,
-            waypoints: r.path.len(),
-            length: r.length,
-            millis: took * 1e3,
-            duration: new.duration(),
-        });
-        report.telemetry.push(Telemetry::CupPath(cup_path.clone()));
-        self.plan = Some(MovePlan {
-            spline: new.clone(),
-            approach_knot,
-            cup_path,
-            ..plan
-        });
-        self.handled.extend(active.iter().map(|o| o.name.clone()));
-        self.grade2 = Grade2 {
-            announced: true,
-            ..Grade2::default()
-        };
-        swing.approach = Some(new.times()[approach_knot.min(new.times().len() - 1)]);
-        swing.path = LimbPath::Spline(new);
-        swing.s = 0.0;
-        swing.offset = [0.0; 3];
-        SwingControl::Follow { rate: 0.0 }
     }
 }
 
@@ -704,23 +515,16 @@ impl Planner for TwoGrade {
             });
         }
         let p = self.params;
-        let active: Vec<KnownObstacle> = problem
-            .environment
-            .obstacles()
-            .iter()
-            .filter(|o| !self.handled.contains(&o.name))
-            .cloned()
-            .collect();
-        if active.is_empty() {
+        let threats = Threats::of(self, problem);
+        if threats.now.is_empty() {
             return SwingControl::Follow { rate: 1.0 };
         }
         if self.avoidance != Avoidance::Compliance {
-            let names: Vec<String> = active.iter().map(|o| o.name.clone()).collect();
             let (Some(plan), LimbPath::Spline(spline)) = (&self.plan, &swing.path) else {
                 return SwingControl::Follow { rate: 1.0 };
             };
-            if names != self.grade2.checked {
-                self.grade2.checked = names;
+            if self.changed_since_check(&threats.now) {
+                self.grade2.checked = positions(&threats.now);
                 let ahead = path_clearance(
                     model,
                     &plan.objective.base,
@@ -728,12 +532,12 @@ impl Planner for TwoGrade {
                     swing.limb,
                     spline,
                     swing.s,
-                    &active,
+                    &threats.places,
                 );
                 let approach_at = swing.approach.unwrap_or(spline.duration());
                 // On the approach already, the rest of the path stays as planned.
-                if ahead < p.threat_clearance && swing.s < approach_at {
-                    return self.replan(problem, swing, ahead, &active, termination, report);
+                if ahead < threats.threshold(&p) && swing.s < approach_at {
+                    return self.replan(problem, swing, ahead, &threats, termination, report);
                 }
             }
             return SwingControl::Follow { rate: 1.0 };
@@ -741,6 +545,6 @@ impl Planner for TwoGrade {
         if !p.compliance || self.rules.is_none() {
             return SwingControl::Follow { rate: 1.0 };
         }
-        self.comply(problem, swing, &active, report)
+        self.comply(problem, swing, &threats, report)
     }
 }

@@ -3,7 +3,8 @@
 //! wall normal onto the wall), checked before it is used; and the sphere clearances the
 //! second grade works with.
 
-use super::first_grade::{clearance_links, hold, MoveProblem, Objective};
+use super::first_grade::{clearance_links, hold, MoveProblem};
+use super::objective::Objective;
 use super::params::TwoGradeParams;
 use crate::kin;
 use crate::kin::check::KnownObstacle;

@@ -107,6 +107,12 @@ pub struct TwoGradeParams {
     pub resume_path_clearance: f64,
     /// Knots of the phase-3 spline between the hand-back and the approach.
     pub resume_knots: usize,
+    /// m the free cup keeps from the floor and the wall while the second grade bends the
+    /// limb, and along the phase-3 spline until the bend has faded out.
+    pub cup_clearance: f64,
+    /// m a perceived obstacle moves before the path ahead is checked against it again
+    /// (also one the swing was already taken past).
+    pub recheck_distance: f64,
 }
 
 impl Default for TwoGradeParams {
@@ -162,6 +168,8 @@ impl Default for TwoGradeParams {
             compliance_timeout: 20.0,
             resume_knots: 6,
             resume_path_clearance: 0.005,
+            recheck_distance: 0.005,
+            cup_clearance: 0.001,
         }
     }
 }
