@@ -112,10 +112,7 @@ impl TwoGrade {
         // cup meets a surface only on its final approach).
         let gap_with =
             |offset: &[f64; 3]| cup_surface_gap(problem, &plan, spline, swing.s, offset, li);
-        let mut bent = swing.offset;
-        for k in 0..3 {
-            bent[k] += tick.dq[k];
-        }
+        let bent: [f64; 3] = std::array::from_fn(|k| swing.offset[k] + tick.dq[k]);
         let (before, after) = (gap_with(&swing.offset), gap_with(&bent));
         if after >= p.cup_clearance || after >= before {
             swing.offset = bent;
