@@ -1,5 +1,6 @@
 //! The command implementations behind `main`: they print and return an exit code.
 
+use crate::batch::default_log_path;
 use crate::model::RobotModel;
 use crate::record::{inspect::inspect as inspect_log, Recorder};
 use crate::runner::{run_observed, NoObserver, RunObserver, RunOptions};
@@ -10,11 +11,6 @@ use std::sync::{Arc, OnceLock};
 
 /// Exit code of a bad-input error.
 pub const EXIT_BAD_INPUT: u8 = 2;
-
-/// Where a recording goes by default: `logs/<scenario>-s<seed>.mcap`.
-pub fn default_log_path(scenario: &str, seed: u64) -> PathBuf {
-    PathBuf::from("logs").join(format!("{scenario}-s{seed}.mcap"))
-}
 
 /// The process-wide stop flag, raised by SIGINT or SIGTERM.
 pub fn stop_flag() -> Arc<AtomicBool> {
@@ -396,14 +392,14 @@ pub fn compare(path: &Path, planners: &str, seeds: &str, json: bool) -> u8 {
         return EXIT_BAD_INPUT;
     };
     let seeds: Vec<u64> = (a..b).collect();
-    let (runs, summaries) = crate::compare::compare(&model, &sc, &planners, &seeds);
+    let (runs, summaries) = crate::batch::compare::compare(&model, &sc, &planners, &seeds);
     if json {
         println!(
             "{}",
             serde_json::json!({"scenario": sc.name, "summary": summaries, "runs": runs})
         );
     } else {
-        print!("{}", crate::compare::table(&sc.name, &summaries));
+        print!("{}", crate::batch::compare::table(&sc.name, &summaries));
     }
     0
 }
@@ -422,7 +418,7 @@ pub struct SuiteArgs {
 /// `trilimb suite [DIR]`: 0 when every scenario passes, 2 when a file is bad input (or the
 /// folder cannot be read), else 1.
 pub fn suite(args: &SuiteArgs) -> u8 {
-    let files = match crate::suite::discover(&args.dir) {
+    let files = match crate::batch::suite::discover(&args.dir) {
         Ok(f) if !f.is_empty() => f,
         Ok(_) => {
             eprintln!("error: {}: no scenario files (*.toml)", args.dir.display());
@@ -433,7 +429,7 @@ pub fn suite(args: &SuiteArgs) -> u8 {
             return EXIT_BAD_INPUT;
         }
     };
-    let opts = crate::suite::SuiteOptions {
+    let opts = crate::batch::suite::SuiteOptions {
         record: args.record,
         threads: args.threads,
         stop: stop_flag(),
@@ -441,10 +437,10 @@ pub fn suite(args: &SuiteArgs) -> u8 {
         progress: !args.json,
         command_line: args.command_line.clone(),
     };
-    let cases = crate::suite::run_suite(&files, &opts);
+    let cases = crate::batch::suite::run_suite(&files, &opts);
     if let Some(path) = &args.junit {
         let name = format!("trilimb suite {}", args.dir.display());
-        if let Err(e) = std::fs::write(path, crate::suite::junit(&name, &cases)) {
+        if let Err(e) = std::fs::write(path, crate::batch::suite::junit(&name, &cases)) {
             eprintln!(
                 "error: {}: cannot write the JUnit report: {e}",
                 path.display()
@@ -457,7 +453,7 @@ pub fn suite(args: &SuiteArgs) -> u8 {
             println!("{}", serde_json::to_string(c).unwrap_or_default());
         }
     } else {
-        print!("{}", crate::suite::table(&cases));
+        print!("{}", crate::batch::suite::table(&cases));
     }
     if opts.stop.load(Ordering::SeqCst) {
         let done = cases.iter().filter(|c| c.status != "not_run").count();
@@ -466,7 +462,7 @@ pub fn suite(args: &SuiteArgs) -> u8 {
             cases.len()
         );
     }
-    crate::suite::exit_code(&cases)
+    crate::batch::suite::exit_code(&cases)
 }
 
 /// Options of `trilimb sweep`.
@@ -490,14 +486,14 @@ pub fn sweep(args: &SweepArgs) -> u8 {
         Err(code) => return code,
     };
     let shard = match &args.shard {
-        Some(s) => match crate::sweep::parse_shard(s) {
+        Some(s) => match crate::batch::sweep::parse_shard(s) {
             Ok(x) => Some(x),
             Err(e) => {
                 eprintln!("error: {e}");
                 return EXIT_BAD_INPUT;
             }
         },
-        None => match crate::sweep::shard_from_env(|k| std::env::var(k).ok()) {
+        None => match crate::batch::sweep::shard_from_env(|k| std::env::var(k).ok()) {
             Ok(x) => x,
             Err(e) => {
                 eprintln!("error: {e}");
@@ -506,15 +502,15 @@ pub fn sweep(args: &SweepArgs) -> u8 {
         },
     };
     let record = match args.record.as_str() {
-        "all" => crate::sweep::RecordMode::All,
-        "failing" => crate::sweep::RecordMode::Failing,
-        "none" => crate::sweep::RecordMode::None,
+        "all" => crate::batch::sweep::RecordMode::All,
+        "failing" => crate::batch::sweep::RecordMode::Failing,
+        "none" => crate::batch::sweep::RecordMode::None,
         other => {
             eprintln!("error: --record {other}: expected all, failing or none");
             return EXIT_BAD_INPUT;
         }
     };
-    let opts = crate::sweep::SweepOptions {
+    let opts = crate::batch::sweep::SweepOptions {
         runs: args.runs,
         base_seed: args.seed,
         shard,
@@ -525,20 +521,20 @@ pub fn sweep(args: &SweepArgs) -> u8 {
         progress: true,
         command_line: args.command_line.clone(),
     };
-    let lines = crate::sweep::run_sweep(&model, &sc, &opts);
+    let lines = crate::batch::sweep::run_sweep(&model, &sc, &opts);
     if args.json {
         for l in &lines {
             println!("{}", serde_json::to_string(l).unwrap_or_default());
         }
-        eprint!("{}", crate::sweep::report(&lines));
+        eprint!("{}", crate::batch::sweep::report(&lines));
     } else {
-        print!("{}", crate::sweep::report(&lines));
+        print!("{}", crate::batch::sweep::report(&lines));
     }
     if opts.stop.load(Ordering::SeqCst) {
         eprintln!(
             "interrupted: {} of {} runs completed",
             lines.len(),
-            crate::sweep::seeds(args.seed, args.runs, shard).len()
+            crate::batch::sweep::seeds(args.seed, args.runs, shard).len()
         );
         return 1;
     }
@@ -548,15 +544,15 @@ pub fn sweep(args: &SweepArgs) -> u8 {
 /// `trilimb merge RESULTS...`: the report of shard outputs together (with --json the run
 /// lines in seed order); 2 when a file is unreadable or not sweep output.
 pub fn merge(files: &[PathBuf], json: bool) -> u8 {
-    match crate::sweep::merge(files) {
+    match crate::batch::sweep::merge(files) {
         Ok(lines) => {
             if json {
                 for l in &lines {
                     println!("{}", serde_json::to_string(l).unwrap_or_default());
                 }
-                eprint!("{}", crate::sweep::report(&lines));
+                eprint!("{}", crate::batch::sweep::report(&lines));
             } else {
-                print!("{}", crate::sweep::report(&lines));
+                print!("{}", crate::batch::sweep::report(&lines));
             }
             0
         }

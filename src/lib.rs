@@ -5,8 +5,8 @@
 //! from observations; [`runner`] carries commands and observations across, one tick at
 //! a time; [`verdict`] judges the run.
 
+pub mod batch;
 pub mod cli;
-pub mod compare;
 pub mod error;
 pub mod kin;
 pub mod model;
@@ -15,6 +15,4 @@ pub mod record;
 pub mod runner;
 pub mod scenario;
 pub mod sim;
-pub mod suite;
-pub mod sweep;
 pub mod verdict;

@@ -168,7 +168,8 @@ fn vsga_passes_both_method_a_scenarios_for_ten_seeds() {
         let sc = Scenario::load(&path).unwrap();
         let model = RobotModel::load(&sc.model_path).unwrap();
         let seeds: Vec<u64> = (0..10).collect();
-        let (runs, _) = trilimb::compare::compare(&model, &sc, &["vsga".to_string()], &seeds);
+        let (runs, _) =
+            trilimb::batch::compare::compare(&model, &sc, &["vsga".to_string()], &seeds);
         let failed: Vec<(u64, &Vec<String>)> = runs
             .iter()
             .filter(|r| !r.passed)

@@ -4,7 +4,7 @@
 //! count and the distributions of time to goal and minimum clearance. Per-run JSON lines
 //! carry everything the report needs, so shards merge into exactly the unsharded report.
 
-use crate::cli::default_log_path;
+use super::default_log_path;
 use crate::model::RobotModel;
 use crate::record::Recorder;
 use crate::runner::{run_observed, NoObserver, RunObserver, RunOptions};

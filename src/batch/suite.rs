@@ -2,7 +2,7 @@
 //! recorded like `trilimb run`, reported as a table, as JSON and as a JUnit XML report so
 //! that a CI system shows each scenario as a test case.
 
-use crate::cli::default_log_path;
+use super::default_log_path;
 use crate::model::RobotModel;
 use crate::record::Recorder;
 use crate::runner::{run_observed, NoObserver, RunObserver, RunOptions};
