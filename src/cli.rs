@@ -65,8 +65,11 @@ fn override_planner(sc: &mut Scenario, p: &str, scenario: &Path) -> Result<(), u
 /// Loads a scenario and its robot model, with `planner` in place of the scenario's own.
 /// Err: the exit code (the message is printed): 2 on bad input, 1 otherwise.
 fn load(path: &Path, planner: Option<&str>) -> Result<(Scenario, RobotModel), u8> {
-    let loaded =
-        Scenario::load(path).and_then(|sc| RobotModel::load(&sc.model_path).map(|m| (sc, m)));
+    let loaded = Scenario::load(path).and_then(|sc| {
+        let m = RobotModel::load(&sc.model_path)?;
+        sc.check_model(&m)?;
+        Ok((sc, m))
+    });
     let (mut sc, model) = loaded.map_err(|e| {
         eprintln!("error: {e}");
         if e.is_bad_input() {

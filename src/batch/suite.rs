@@ -82,8 +82,11 @@ pub fn run_case(file: &Path, opts: &SuiteOptions) -> SuiteCase {
     if opts.stop.load(Ordering::SeqCst) {
         return case_of_error(file, "not_run", "interrupted before it started".into());
     }
-    let loaded =
-        Scenario::load(file).and_then(|sc| RobotModel::load(&sc.model_path).map(|m| (sc, m)));
+    let loaded = Scenario::load(file).and_then(|sc| {
+        let m = RobotModel::load(&sc.model_path)?;
+        sc.check_model(&m)?;
+        Ok((sc, m))
+    });
     let (sc, model) = match loaded {
         Ok(x) => x,
         Err(e) => {

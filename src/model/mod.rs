@@ -20,6 +20,12 @@ pub type JointId = usize;
 /// Largest model file accepted (bytes).
 pub const MAX_MODEL_FILE_BYTES: u64 = 4 << 20;
 
+/// Most `[[bar]]` entries of a sidecar.
+pub const MAX_BARS: usize = 64;
+
+/// Most contact spheres on one bar (`bar.count`; the paper uses 6).
+pub const MAX_SPHERES_PER_BAR: usize = 1000;
+
 /// A simple collision or visual primitive in its link's frame.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ShapeKind {
@@ -177,7 +183,7 @@ impl RobotModel {
     pub fn load(sidecar_path: &Path) -> Result<RobotModel> {
         let sidecar_text = read_text(sidecar_path, MAX_MODEL_FILE_BYTES)?;
         let side: sidecar::SidecarFile = toml::from_str(&sidecar_text)
-            .map_err(|e| crate::scenario::toml_error(sidecar_path, &sidecar_text, &e))?;
+            .map_err(|e| crate::error::toml_error(sidecar_path, &sidecar_text, &e))?;
         let urdf_path = sidecar_path
             .parent()
             .unwrap_or(Path::new("."))
@@ -195,7 +201,7 @@ impl RobotModel {
         urdf_text: String,
     ) -> Result<RobotModel> {
         let side: sidecar::SidecarFile = toml::from_str(sidecar_text)
-            .map_err(|e| crate::scenario::toml_error(sidecar_path, sidecar_text, &e))?;
+            .map_err(|e| crate::error::toml_error(sidecar_path, sidecar_text, &e))?;
         build(sidecar_path, sidecar_text, side, urdf_path, urdf_text)
     }
 
@@ -318,6 +324,21 @@ fn build(
             .into());
         }
         let io = pose_of(&l.inertial.origin);
+        if l.inertial
+            .origin
+            .xyz
+            .0
+            .iter()
+            .chain(l.inertial.origin.rpy.0.iter())
+            .any(|v| !v.is_finite())
+        {
+            return Err(BadInput::new(
+                up,
+                format!("{loc} <inertial><origin>"),
+                "xyz and rpy must be finite",
+            )
+            .into());
+        }
         let r = io.rotation.to_rotation_matrix();
         let inertia = r.matrix() * local * r.matrix().transpose();
         if inertia.symmetric_eigenvalues().iter().any(|&e| e <= 0.0) {
@@ -369,12 +390,18 @@ fn build(
                 .into()),
             };
             let origin = pose_of(&c.origin);
-            if origin
-                .translation
-                .vector
+            if c.origin
+                .xyz
+                .0
                 .iter()
-                .chain(origin.rotation.coords.iter())
+                .chain(c.origin.rpy.0.iter())
                 .any(|v| !v.is_finite())
+                || origin
+                    .translation
+                    .vector
+                    .iter()
+                    .chain(origin.rotation.coords.iter())
+                    .any(|v| !v.is_finite())
             {
                 return Err(BadInput::new(up, cloc, "origin is not finite").into());
             }
@@ -466,12 +493,18 @@ fn build(
             .into());
         }
         let origin = pose_of(&j.origin);
-        if origin
-            .translation
-            .vector
+        if j.origin
+            .xyz
+            .0
             .iter()
-            .chain(origin.rotation.coords.iter())
+            .chain(j.origin.rpy.0.iter())
             .any(|v| !v.is_finite())
+            || origin
+                .translation
+                .vector
+                .iter()
+                .chain(origin.rotation.coords.iter())
+                .any(|v| !v.is_finite())
         {
             return Err(BadInput::new(up, format!("{loc} <origin>"), "is not finite").into());
         }
@@ -525,28 +558,38 @@ fn build(
         }
     }
     // Tree order from the root, keeping the URDF's own order where it already has every
-    // parent before its children; anything never reached sits on a loop.
-    let mut order: Vec<usize> = Vec::with_capacity(raw.len());
-    let mut reached = vec![false; links.len()];
-    reached[root] = true;
-    loop {
-        let before = order.len();
-        for (ji, j) in raw.iter().enumerate() {
-            if !order.contains(&ji) && reached[j.parent] {
-                order.push(ji);
-                reached[j.child] = true;
-            }
-        }
-        if order.len() == before {
-            break;
-        }
+    // parent before its children. That order is what repeated passes over the joints in
+    // file order give (each pass takes every joint whose parent link is reached by then);
+    // it is computed here in one walk of the tree: a joint's pass is its parent joint's,
+    // or one more when the parent joint comes later in the file; joints sort by (pass,
+    // file position). Linear in the joints but for the sort; anything never reached sits
+    // on a loop.
+    let mut children: Vec<Vec<usize>> = vec![Vec::new(); links.len()];
+    for (ji, j) in raw.iter().enumerate() {
+        children[j.parent].push(ji);
     }
+    let mut pass: Vec<Option<usize>> = vec![None; raw.len()];
+    let mut stack: Vec<(usize, Option<usize>)> =
+        children[root].iter().map(|&j| (j, None)).collect();
+    while let Some((ji, parent_joint)) = stack.pop() {
+        if pass[ji].is_some() {
+            continue;
+        }
+        let p = match parent_joint {
+            None => 0,
+            Some(pj) => pass[pj].unwrap_or(0) + usize::from(pj > ji),
+        };
+        pass[ji] = Some(p);
+        stack.extend(children[raw[ji].child].iter().map(|&c| (c, Some(ji))));
+    }
+    let mut order: Vec<usize> = (0..raw.len()).filter(|&j| pass[j].is_some()).collect();
+    order.sort_by_key(|&j| (pass[j], j));
     if order.len() != raw.len() {
         let lost = raw
             .iter()
-            .enumerate()
-            .find(|(i, _)| !order.contains(i))
-            .map(|(_, j)| j.name.clone())
+            .zip(&pass)
+            .find(|(_, p)| p.is_none())
+            .map(|(j, _)| j.name.clone())
             .unwrap_or_default();
         return Err(BadInput::new(
             up,
@@ -584,8 +627,13 @@ fn build(
             }
         })
         .collect();
+    let joint_index: HashMap<&str, JointId> = joints
+        .iter()
+        .enumerate()
+        .map(|(i, j)| (j.name.as_str(), i))
+        .collect();
     let jid = |name: &str, key: &str| -> Result<JointId> {
-        joints.iter().position(|j| j.name == name).ok_or_else(|| {
+        joint_index.get(name).copied().ok_or_else(|| {
             BadInput::new(sp, key, format!("joint '{name}' is not in the URDF")).into()
         })
     };
@@ -710,10 +758,23 @@ fn build(
     };
     // Contact spheres.
     let mut contact_spheres = Vec::new();
+    if side.bar.len() > MAX_BARS {
+        return Err(BadInput::new(
+            sp,
+            "bar",
+            format!("lists {} bars, at most {MAX_BARS} allowed", side.bar.len()),
+        )
+        .into());
+    }
     for (bi, b) in side.bar.iter().enumerate() {
         let key = format!("bar[{bi}]");
-        if b.count == 0 {
-            return Err(BadInput::new(sp, format!("{key}.count"), "must be at least 1").into());
+        if b.count == 0 || b.count > MAX_SPHERES_PER_BAR {
+            return Err(BadInput::new(
+                sp,
+                format!("{key}.count"),
+                format!("must be in 1..={MAX_SPHERES_PER_BAR}, got {}", b.count),
+            )
+            .into());
         }
         finite_pos(sp, &format!("{key}.radius"), b.radius)?;
         if !b.from.is_finite() || !b.to.is_finite() {

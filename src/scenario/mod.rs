@@ -2,12 +2,64 @@
 //! obstacle schedule and the pass/fail criteria. Parsed strictly, validated, then
 //! immutable.
 
+mod fixed;
+mod steps;
+
 use crate::error::{read_text, BadInput, Result};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
 /// Largest scenario file accepted (bytes).
 pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
+
+/// The planners a scenario's `task.planner` (and `--planner`) may name.
+pub const PLANNERS: [&str; 5] = [
+    "script",
+    "progressive_ga",
+    "vsga",
+    "rrt_connect",
+    "two_grade",
+];
+
+/// Upper bounds of a scenario's counts, sizes and times. Every number that sizes memory
+/// or work has one, so that no scenario makes the bench allocate gigabytes or spin: a
+/// count of 4e9 is refused, not tried.
+pub mod limits {
+    /// s of simulated time of one run (the run keeps its joint trajectory, ~60 MB at
+    /// this length and 100 Hz).
+    pub const DURATION: f64 = 3600.0;
+    /// s, the finest physics step.
+    pub const MIN_DT: f64 = 1e-5;
+    /// Hz, the slowest control rate.
+    pub const MIN_CONTROL_RATE: f64 = 1.0;
+    /// m/s², the largest gravity (100 g).
+    pub const GRAVITY: f64 = 1000.0;
+    /// m: coordinates of positions and targets, and wall sizes.
+    pub const DISTANCE: f64 = 1000.0;
+    /// m: sizes of obstacles, body shifts and swings.
+    pub const SIZE: f64 = 100.0;
+    /// A friction coefficient.
+    pub const FRICTION: f64 = 100.0;
+    /// m/s, obstacle speed ([randomize] velocity).
+    pub const SPEED: f64 = 1000.0;
+    /// A factor of [randomize] (obstacle size, cup limits, drive torque).
+    pub const SCALE: f64 = 1000.0;
+    /// Entries of `[[obstacle]]`, `[[task.step]]`, `[[task.climb.move]]`, an obstacle's
+    /// path and each criteria list.
+    pub const LIST: usize = 1000;
+    /// GA population (progressive GA, VSGA, first grade); NEW POPU.
+    pub const POPULATION: usize = 2000;
+    /// GA generations (per phase, per inner run, overall).
+    pub const GENERATIONS: usize = 10_000;
+    /// Steps m of one GA individual (eq. 3).
+    pub const GA_STEPS: usize = 500;
+    /// Phases of the progressive GA; the oscillation test's window.
+    pub const PHASES: usize = 1000;
+    /// First-grade searches (`attempts`).
+    pub const ATTEMPTS: usize = 100;
+    /// RRT-Connect iterations and shortcut iterations.
+    pub const RRT_ITERATIONS: usize = 1_000_000;
+}
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -49,21 +101,29 @@ pub struct RandomizeSpec {
     /// 2r cube or an r-radius capsule of length 2r, and back).
     pub obstacle_shape: Option<Vec<ObstacleShape>>,
     /// Factor on every obstacle's size (radius, size, length).
+    #[serde(default, deserialize_with = "fixed::option")]
     pub obstacle_scale: Option<[f64; 2]>,
     /// s added to every obstacle's spawn (and despawn).
+    #[serde(default, deserialize_with = "fixed::option")]
     pub spawn_delay: Option<[f64; 2]>,
     /// m added to each coordinate of every obstacle's spawn position (drawn per axis).
+    #[serde(default, deserialize_with = "fixed::option")]
     pub position_offset: Option<[f64; 2]>,
     /// m/s: each velocity component of a static obstacle, which then moves in a straight
     /// line from its spawn until the end of the run.
+    #[serde(default, deserialize_with = "fixed::option")]
     pub velocity: Option<[f64; 2]>,
     /// s
+    #[serde(default, deserialize_with = "fixed::option")]
     pub perception_latency: Option<[f64; 2]>,
     /// Factor on the cups' pull-off, shear and peel limits.
+    #[serde(default, deserialize_with = "fixed::option")]
     pub cup_limit_scale: Option<[f64; 2]>,
     /// Factor on the worm joints' drive torque.
+    #[serde(default, deserialize_with = "fixed::option")]
     pub drive_torque_scale: Option<[f64; 2]>,
     /// Friction coefficient of the floor, the wall and every obstacle.
+    #[serde(default, deserialize_with = "fixed::option")]
     pub friction: Option<[f64; 2]>,
 }
 
@@ -86,7 +146,7 @@ pub struct Drawn {
 #[serde(deny_unknown_fields)]
 pub struct WorldSpec {
     /// m/s², world frame
-    #[serde(default = "default_gravity")]
+    #[serde(default = "default_gravity", deserialize_with = "fixed::array")]
     pub gravity: [f64; 3],
     #[serde(default = "default_friction")]
     pub floor_friction: f64,
@@ -128,7 +188,7 @@ pub struct RobotSpec {
     /// Sidecar file of the model, relative to the scenario file.
     pub model: String,
     /// m, the body's start position on the floor
-    #[serde(default)]
+    #[serde(default, deserialize_with = "fixed::array")]
     pub base_xy: [f64; 2],
     #[serde(default)]
     pub base_yaw_deg: f64,
@@ -139,7 +199,7 @@ pub struct RobotSpec {
     pub stance_knee_deg: f64,
     /// Start hip yaw of limbs a, b, c (deg): turns each leg about its hip, so the cups can
     /// stand closer together or farther apart than the symmetric stance.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "fixed::array")]
     pub stance_hip_yaw_deg: [f64; 3],
     /// Limbs whose cups hold at t = 0 (default: all).
     #[serde(default)]
@@ -248,6 +308,7 @@ pub struct ClimbSpec {
 pub struct MoveSpec {
     pub limb: String,
     /// World point on the floor or the wall where the cup face goes (m).
+    #[serde(deserialize_with = "fixed::array")]
     pub target: [f64; 3],
 }
 
@@ -269,6 +330,7 @@ fn default_true() -> bool {
 #[serde(deny_unknown_fields)]
 pub struct ReachSpec {
     pub limb: String,
+    #[serde(deserialize_with = "fixed::array")]
     pub target: [f64; 3],
     pub tolerance: f64,
     /// m: the balance shift before the limb lets go (see `shift_body.margin`)
@@ -292,7 +354,7 @@ pub enum Step {
     /// centroid of the cups (`center = true`). Height and orientation are kept.
     ShiftBody {
         duration: f64,
-        #[serde(default)]
+        #[serde(default, deserialize_with = "fixed::option")]
         by: Option<[f64; 3]>,
         #[serde(default)]
         unload: Option<String>,
@@ -308,6 +370,7 @@ pub enum Step {
     /// lower it onto the surface.
     Swing {
         limb: String,
+        #[serde(deserialize_with = "fixed::array")]
         by: [f64; 3],
         #[serde(default = "default_lift")]
         lift: f64,
@@ -335,7 +398,7 @@ pub struct ObstacleSpec {
     #[serde(default)]
     pub radius: Option<f64>,
     /// m, full size (box)
-    #[serde(default)]
+    #[serde(default, deserialize_with = "fixed::option")]
     pub size: Option<[f64; 3]>,
     /// m, length of the capsule's cylinder part (along its z)
     #[serde(default)]
@@ -350,8 +413,9 @@ pub struct ObstacleSpec {
     #[serde(default)]
     pub despawn: Option<f64>,
     /// m, world position at spawn
+    #[serde(deserialize_with = "fixed::array")]
     pub xyz: [f64; 3],
-    #[serde(default)]
+    #[serde(default, deserialize_with = "fixed::array")]
     pub rpy_deg: [f64; 3],
     /// Waypoints of a moving obstacle, times relative to the spawn (s). Empty: static.
     #[serde(default)]
@@ -364,6 +428,7 @@ pub struct ObstacleSpec {
 #[serde(deny_unknown_fields)]
 pub struct Waypoint {
     pub t: f64,
+    #[serde(deserialize_with = "fixed::array")]
     pub xyz: [f64; 3],
 }
 
@@ -372,6 +437,7 @@ pub struct Waypoint {
 #[serde(deny_unknown_fields)]
 pub struct CupAt {
     pub limb: String,
+    #[serde(deserialize_with = "fixed::array")]
     pub offset: [f64; 3],
     pub tolerance: f64,
 }
@@ -419,6 +485,7 @@ pub struct Criteria {
 pub struct CupOn {
     pub limb: String,
     pub surface: String,
+    #[serde(deserialize_with = "fixed::array")]
     pub target: [f64; 3],
     pub tolerance: f64,
 }
@@ -427,6 +494,7 @@ pub struct CupOn {
 #[serde(deny_unknown_fields)]
 pub struct CupReach {
     pub limb: String,
+    #[serde(deserialize_with = "fixed::array")]
     pub target: [f64; 3],
     pub tolerance: f64,
 }
@@ -686,6 +754,7 @@ impl Scenario {
 
     /// Parses and validates `text` as if read from `path`.
     pub fn parse(path: &Path, text: String) -> Result<Scenario> {
+        steps::check(path, &text)?;
         let f: ScenarioFile = toml::from_str(&text).map_err(|e| toml_error(path, &text, &e))?;
         let v = Validator { path, text: &text };
         v.check(&f)?;
@@ -711,6 +780,57 @@ impl Scenario {
         })
     }
 
+    /// Checks the scenario against the robot model it names: every limb it names is one
+    /// of the model's, and each bar of the rule file (`bars`, link-name suffixes) names a
+    /// link of every limb that carries contact spheres (a bar without spheres would feel no
+    /// obstacle, and its rules would never fire).
+    pub fn check_model(&self, model: &crate::model::RobotModel) -> Result<()> {
+        let v = Validator {
+            path: &self.path,
+            text: &self.text,
+        };
+        for l in ["a", "b", "c"] {
+            if model.limb_id(l).is_none() {
+                return Err(v.bad(
+                    "robot.model",
+                    format!(
+                        "the model {} has no limb '{l}' (scenarios name limbs a, b and c)",
+                        model.sidecar_path.display()
+                    ),
+                ));
+            }
+        }
+        if let (Some(c), Some(rules)) = (&self.task.compliance, &self.compliance_rules) {
+            let file = self.path.parent().unwrap_or(Path::new(".")).join(&c.rules);
+            for (i, bar) in rules.bars.iter().enumerate() {
+                for limb in &model.limbs {
+                    let name = format!("{}_{bar}", limb.name);
+                    let Some(link) = model.link_id(&name) else {
+                        return Err(v.bad(
+                            "task.compliance.rules",
+                            format!(
+                                "{}: bars[{i}]: '{bar}' names link '{name}', which is not in the model {}",
+                                file.display(),
+                                model.urdf_path.display()
+                            ),
+                        ));
+                    };
+                    if !model.contact_spheres.iter().any(|s| s.link == link) {
+                        return Err(v.bad(
+                            "task.compliance.rules",
+                            format!(
+                                "{}: bars[{i}]: link '{name}' carries no contact spheres (sidecar [[bar]] of {})",
+                                file.display(),
+                                model.sidecar_path.display()
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Limbs attached at the start (names).
     pub fn attached(&self) -> Vec<String> {
         self.robot
@@ -720,22 +840,15 @@ impl Scenario {
     }
 }
 
-/// Turns a TOML syntax or type error into bad input naming the line and key.
-pub fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> crate::error::Error {
-    let line = e.span().map(|s| line_of(text, s.start));
-    let loc = match line {
-        Some(l) => format!("line {l}"),
-        None => String::new(),
-    };
-    BadInput::new(path, loc, e.message().trim().to_string()).into()
-}
+pub use crate::error::{line_of, toml_error};
 
-fn line_of(text: &str, byte: usize) -> usize {
-    text[..byte.min(text.len())]
-        .bytes()
-        .filter(|b| *b == b'\n')
-        .count()
-        + 1
+/// A number as an error message shows it: 1e308 as `1e308`, not as 309 digits.
+fn num(v: f64) -> String {
+    if v.is_finite() && v != 0.0 && (v.abs() >= 1e6 || v.abs() < 1e-4) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
 }
 
 struct Validator<'a> {
@@ -763,7 +876,7 @@ impl Validator<'_> {
     fn positive(&self, key: &str, v: f64) -> Result<()> {
         self.finite(key, v)?;
         if v <= 0.0 {
-            return Err(self.bad(key, format!("must be > 0, got {v}")));
+            return Err(self.bad(key, format!("must be > 0, got {}", num(v))));
         }
         Ok(())
     }
@@ -771,7 +884,35 @@ impl Validator<'_> {
     fn non_negative(&self, key: &str, v: f64) -> Result<()> {
         self.finite(key, v)?;
         if v < 0.0 {
-            return Err(self.bad(key, format!("must be >= 0, got {v}")));
+            return Err(self.bad(key, format!("must be >= 0, got {}", num(v))));
+        }
+        Ok(())
+    }
+
+    /// A finite number in `[lo, hi]`.
+    fn within(&self, key: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
+        self.finite(key, v)?;
+        if v < lo || v > hi {
+            return Err(self.bad(
+                key,
+                format!("must be in [{}, {}], got {}", num(lo), num(hi), num(v)),
+            ));
+        }
+        Ok(())
+    }
+
+    /// A count in `1..=max` (every count has an upper bound: a count is memory and time).
+    fn count(&self, key: &str, v: usize, max: usize) -> Result<()> {
+        if v == 0 || v > max {
+            return Err(self.bad(key, format!("must be in 1..={max}, got {v}")));
+        }
+        Ok(())
+    }
+
+    /// A list of at most `max` entries.
+    fn list(&self, key: &str, len: usize, max: usize) -> Result<()> {
+        if len > max {
+            return Err(self.bad(key, format!("has {len} entries, at most {max} allowed")));
         }
         Ok(())
     }
@@ -786,8 +927,16 @@ impl Validator<'_> {
     /// The parameter tables of the GA and RRT-Connect planners.
     fn baseline_params(&self, f: &ScenarioFile) -> Result<()> {
         if let Some(p) = &f.task.rrt {
-            if p.max_iterations == 0 {
-                return Err(self.bad("task.rrt.max_iterations", "must be at least 1"));
+            self.count(
+                "task.rrt.max_iterations",
+                p.max_iterations,
+                limits::RRT_ITERATIONS,
+            )?;
+            if p.shortcut_iterations > limits::RRT_ITERATIONS {
+                return Err(self.bad(
+                    "task.rrt.shortcut_iterations",
+                    format!("must be at most {}", limits::RRT_ITERATIONS),
+                ));
             }
             for (k, v) in [
                 ("step", p.step),
@@ -798,16 +947,22 @@ impl Validator<'_> {
             }
             self.non_negative("task.rrt.clearance", p.clearance)?;
         }
+        if let Some(v) = &f.task.vsga {
+            if v.oscillation_phases > limits::PHASES {
+                return Err(self.bad(
+                    "task.vsga.oscillation_phases",
+                    format!("must be at most {}", limits::PHASES),
+                ));
+            }
+        }
         if let Some(g) = &f.task.ga {
-            for (k, v) in [
-                ("population", g.population),
-                ("generations", g.generations),
-                ("steps", g.steps),
-                ("max_phases", g.max_phases),
+            for (k, v, max) in [
+                ("population", g.population, limits::POPULATION),
+                ("generations", g.generations, limits::GENERATIONS),
+                ("steps", g.steps, limits::GA_STEPS),
+                ("max_phases", g.max_phases, limits::PHASES),
             ] {
-                if v == 0 {
-                    return Err(self.bad(&format!("task.ga.{k}"), "must be at least 1"));
-                }
+                self.count(&format!("task.ga.{k}"), v, max)?;
             }
             self.positive("task.ga.step_deg", g.step_deg)?;
             self.positive("task.ga.follow_deg", g.follow_deg)?;
@@ -836,6 +991,7 @@ impl Validator<'_> {
         if c.moves.is_empty() {
             return Err(self.bad("task.climb.move", "has no move"));
         }
+        self.list("task.climb.move", c.moves.len(), limits::LIST)?;
         for (i, m) in c.moves.iter().enumerate() {
             self.limb(&format!("task.climb.move[{i}].limb"), &m.limb)?;
             for (k, v) in m.target.iter().enumerate() {
@@ -843,14 +999,29 @@ impl Validator<'_> {
             }
         }
         if let Some(g) = &f.task.two_grade {
-            for (k, v) in [
-                ("population", g.population),
-                ("generations", g.generations),
-                ("inner_generations", g.inner_generations),
-                ("new_popu", g.new_popu),
+            for (k, v, max) in [
+                ("population", g.population, limits::POPULATION),
+                ("generations", g.generations, limits::GENERATIONS),
+                (
+                    "inner_generations",
+                    g.inner_generations,
+                    limits::GENERATIONS,
+                ),
+                ("new_popu", g.new_popu, limits::POPULATION),
             ] {
-                if v == 0 {
-                    return Err(self.bad(&format!("task.two_grade.{k}"), "must be at least 1"));
+                self.count(&format!("task.two_grade.{k}"), v, max)?;
+            }
+            for (k, v, max) in [
+                (
+                    "final_generations",
+                    g.final_generations,
+                    limits::GENERATIONS,
+                ),
+                ("attempts", g.attempts, limits::ATTEMPTS),
+            ] {
+                if v > max {
+                    let key = format!("task.two_grade.{k}");
+                    return Err(self.bad(&key, format!("must be at most {max}, got {v}")));
                 }
             }
             for (k, v) in [("pc", g.pc), ("pm", g.pm)] {
@@ -922,22 +1093,53 @@ impl Validator<'_> {
                 "may hold only letters, digits, '_' and '-' (it names the log file)",
             ));
         }
+        if f.name.len() > 100 {
+            return Err(self.bad("name", "is longer than 100 characters"));
+        }
         self.positive("duration", f.duration)?;
+        if f.duration > limits::DURATION {
+            return Err(self.bad(
+                "duration",
+                format!(
+                    "{} s is longer than the {} s a run may last",
+                    f.duration,
+                    limits::DURATION
+                ),
+            ));
+        }
         if let Some(h) = f.end_after_done {
-            self.non_negative("end_after_done", h)?;
+            self.within("end_after_done", h, 0.0, f.duration)?;
         }
         for (i, g) in f.world.gravity.iter().enumerate() {
             self.finite(&format!("world.gravity[{i}]"), *g)?;
         }
-        self.non_negative("world.floor_friction", f.world.floor_friction)?;
+        let g = f.world.gravity.iter().map(|g| g * g).sum::<f64>().sqrt();
+        if g == 0.0 || g > limits::GRAVITY {
+            return Err(self.bad(
+                "world.gravity",
+                format!(
+                    "its magnitude {} m/s² must be above 0 and at most {} m/s²",
+                    num(g),
+                    limits::GRAVITY
+                ),
+            ));
+        }
+        self.within(
+            "world.floor_friction",
+            f.world.floor_friction,
+            0.0,
+            limits::FRICTION,
+        )?;
         if let Some(w) = &f.world.wall {
-            self.positive("world.wall.x", w.x)?;
-            self.positive("world.wall.height", w.height)?;
-            self.positive("world.wall.width", w.width)?;
-            self.non_negative("world.wall.friction", w.friction)?;
+            for (k, v) in [("x", w.x), ("height", w.height), ("width", w.width)] {
+                self.positive(&format!("world.wall.{k}"), v)?;
+                self.within(&format!("world.wall.{k}"), v, 0.0, limits::DISTANCE)?;
+            }
+            self.within("world.wall.friction", w.friction, 0.0, limits::FRICTION)?;
         }
         for (i, v) in f.robot.base_xy.iter().enumerate() {
-            self.finite(&format!("robot.base_xy[{i}]"), *v)?;
+            let d = limits::DISTANCE;
+            self.within(&format!("robot.base_xy[{i}]"), *v, -d, d)?;
         }
         self.finite("robot.base_yaw_deg", f.robot.base_yaw_deg)?;
         self.finite("robot.stance_hip_pitch_deg", f.robot.stance_hip_pitch_deg)?;
@@ -949,11 +1151,27 @@ impl Validator<'_> {
             for (i, l) in a.iter().enumerate() {
                 self.limb(&format!("robot.attached[{i}]"), l)?;
             }
+            if let Some((i, l)) = a.iter().enumerate().find(|(i, l)| a[..*i].contains(l)) {
+                return Err(self.bad(
+                    &format!("robot.attached[{i}]"),
+                    format!("'{l}' is listed twice"),
+                ));
+            }
             if a.len() < 2 {
                 return Err(self.bad("robot.attached", "at least two cups must hold at the start"));
             }
         }
         self.positive("sim.dt", f.sim.dt)?;
+        if f.sim.dt < limits::MIN_DT {
+            return Err(self.bad(
+                "sim.dt",
+                format!(
+                    "{} s is finer than the {} s allowed",
+                    f.sim.dt,
+                    limits::MIN_DT
+                ),
+            ));
+        }
         if f.sim.dt > 0.01 {
             return Err(self.bad(
                 "sim.dt",
@@ -964,6 +1182,16 @@ impl Validator<'_> {
             ));
         }
         self.positive("sim.control_rate", f.sim.control_rate)?;
+        if f.sim.control_rate < limits::MIN_CONTROL_RATE {
+            return Err(self.bad(
+                "sim.control_rate",
+                format!(
+                    "{} Hz is below the {} Hz allowed (the planner and the servos act only at control ticks)",
+                    num(f.sim.control_rate),
+                    limits::MIN_CONTROL_RATE
+                ),
+            ));
+        }
         let ratio = 1.0 / (f.sim.dt * f.sim.control_rate);
         if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-6 {
             return Err(self.bad("sim.control_rate", format!("the control period must be a whole number of physics steps (dt {} s, rate {} Hz)", f.sim.dt, f.sim.control_rate)));
@@ -974,7 +1202,21 @@ impl Validator<'_> {
                 format!("must be 1..=64, got {}", f.sim.solver_iterations),
             ));
         }
-        self.non_negative("perception.latency", f.perception.latency)?;
+        // The run's first control tick is at 0 s; a run shorter than one control period
+        // would never see a second one.
+        let period = 1.0 / f.sim.control_rate;
+        if f.duration < period {
+            return Err(self.bad(
+                "duration",
+                format!(
+                    "{} s is shorter than one control period ({period} s at {} Hz)",
+                    f.duration, f.sim.control_rate
+                ),
+            ));
+        }
+        self.within("perception.latency", f.perception.latency, 0.0, f.duration)?;
+        self.list("task.step", f.task.step.len(), limits::LIST)?;
+        self.list("obstacle", f.obstacle.len(), limits::LIST)?;
         match f.task.planner.as_str() {
             "script" => {
                 if f.task.step.is_empty() {
@@ -1018,10 +1260,16 @@ impl Validator<'_> {
                 ));
             }
         }
+        // A step's duration or timeout: at least one control period, at most a run.
+        let step_time = |key: String, v: f64| -> Result<()> {
+            self.positive(&key, v)?;
+            self.within(&key, v, period, limits::DURATION)
+        };
+        let size = limits::SIZE;
         for (i, s) in f.task.step.iter().enumerate() {
             let k = format!("task.step[{i}]");
             match s {
-                Step::Hold { duration } => self.positive(&format!("{k}.duration"), *duration)?,
+                Step::Hold { duration } => step_time(format!("{k}.duration"), *duration)?,
                 Step::ShiftBody {
                     duration,
                     by,
@@ -1029,8 +1277,8 @@ impl Validator<'_> {
                     center,
                     margin,
                 } => {
-                    self.positive(&format!("{k}.duration"), *duration)?;
-                    self.finite(&format!("{k}.margin"), *margin)?;
+                    step_time(format!("{k}.duration"), *duration)?;
+                    self.within(&format!("{k}.margin"), *margin, -size, size)?;
                     let n = by.is_some() as u8 + unload.is_some() as u8 + *center as u8;
                     if n != 1 {
                         return Err(self.bad(
@@ -1040,7 +1288,7 @@ impl Validator<'_> {
                     }
                     if let Some(b) = by {
                         for (j, v) in b.iter().enumerate() {
-                            self.finite(&format!("{k}.by[{j}]"), *v)?;
+                            self.within(&format!("{k}.by[{j}]"), *v, -size, size)?;
                         }
                     }
                     if let Some(l) = unload {
@@ -1055,15 +1303,16 @@ impl Validator<'_> {
                     duration,
                 } => {
                     self.limb(&format!("{k}.limb"), limb)?;
-                    self.positive(&format!("{k}.duration"), *duration)?;
+                    step_time(format!("{k}.duration"), *duration)?;
                     self.positive(&format!("{k}.lift"), *lift)?;
+                    self.within(&format!("{k}.lift"), *lift, 0.0, size)?;
                     for (j, v) in by.iter().enumerate() {
-                        self.finite(&format!("{k}.by[{j}]"), *v)?;
+                        self.within(&format!("{k}.by[{j}]"), *v, -size, size)?;
                     }
                 }
                 Step::Attach { limb, timeout } => {
                     self.limb(&format!("{k}.limb"), limb)?;
-                    self.positive(&format!("{k}.timeout"), *timeout)?;
+                    step_time(format!("{k}.timeout"), *timeout)?;
                 }
             }
         }
@@ -1092,8 +1341,29 @@ impl Validator<'_> {
                     ),
                 ));
             }
+            // The latest spawn a seed can draw: the jitter and [randomize]'s spawn delay
+            // must keep it inside the run, or the obstacle silently never appears.
+            let delay = f
+                .randomize
+                .as_ref()
+                .and_then(|r| r.spawn_delay)
+                .map_or(0.0, |[_, hi]| hi.max(0.0));
+            if o.spawn + o.spawn_jitter + delay > f.duration {
+                let key = if o.spawn_jitter > 0.0 || delay == 0.0 {
+                    format!("{k}.spawn_jitter")
+                } else {
+                    "randomize.spawn_delay".to_string()
+                };
+                return Err(self.bad(
+                    &key,
+                    format!(
+                        "spawn {} s + spawn_jitter {} s + the largest [randomize] spawn_delay {} s is after the end of the run ({} s): a seed could draw a spawn that never happens",
+                        num(o.spawn), num(o.spawn_jitter), num(delay), f.duration
+                    ),
+                ));
+            }
             if let Some(d) = o.despawn {
-                self.finite(&format!("{k}.despawn"), d)?;
+                self.within(&format!("{k}.despawn"), d, 0.0, limits::DURATION)?;
                 if d <= o.spawn {
                     return Err(self.bad(
                         &format!("{k}.despawn"),
@@ -1107,16 +1377,19 @@ impl Validator<'_> {
                         self.bad(&format!("{k}.radius"), "a sphere needs `radius`")
                     })?;
                     self.positive(&format!("{k}.radius"), r)?;
+                    self.within(&format!("{k}.radius"), r, 0.0, limits::SIZE)?;
                 }
                 ObstacleShape::Capsule => {
                     let r = o.radius.ok_or_else(|| {
                         self.bad(&format!("{k}.radius"), "a capsule needs `radius`")
                     })?;
                     self.positive(&format!("{k}.radius"), r)?;
+                    self.within(&format!("{k}.radius"), r, 0.0, limits::SIZE)?;
                     let l = o.length.ok_or_else(|| {
                         self.bad(&format!("{k}.length"), "a capsule needs `length`")
                     })?;
                     self.positive(&format!("{k}.length"), l)?;
+                    self.within(&format!("{k}.length"), l, 0.0, limits::SIZE)?;
                 }
                 ObstacleShape::Box => {
                     let s = o
@@ -1124,20 +1397,23 @@ impl Validator<'_> {
                         .ok_or_else(|| self.bad(&format!("{k}.size"), "a box needs `size`"))?;
                     for (j, v) in s.iter().enumerate() {
                         self.positive(&format!("{k}.size[{j}]"), *v)?;
+                        self.within(&format!("{k}.size[{j}]"), *v, 0.0, limits::SIZE)?;
                     }
                 }
             }
+            let d = limits::DISTANCE;
             for (j, v) in o.xyz.iter().enumerate() {
-                self.finite(&format!("{k}.xyz[{j}]"), *v)?;
+                self.within(&format!("{k}.xyz[{j}]"), *v, -d, d)?;
             }
             for (j, v) in o.rpy_deg.iter().enumerate() {
                 self.finite(&format!("{k}.rpy_deg[{j}]"), *v)?;
             }
-            self.non_negative(&format!("{k}.friction"), o.friction)?;
+            self.within(&format!("{k}.friction"), o.friction, 0.0, limits::FRICTION)?;
+            self.list(&format!("{k}.path"), o.path.len(), limits::LIST)?;
             let mut last_t = f64::NEG_INFINITY;
             for (j, w) in o.path.iter().enumerate() {
                 let wk = format!("{k}.path[{j}].t");
-                self.non_negative(&wk, w.t)?;
+                self.within(&wk, w.t, 0.0, limits::DURATION)?;
                 if w.t <= last_t {
                     return Err(self.bad(
                         &wk,
@@ -1146,7 +1422,7 @@ impl Validator<'_> {
                 }
                 last_t = w.t;
                 for (m, v) in w.xyz.iter().enumerate() {
-                    self.finite(&format!("{k}.path[{j}].xyz[{m}]"), *v)?;
+                    self.within(&format!("{k}.path[{j}].xyz[{m}]"), *v, -d, d)?;
                 }
             }
         }
@@ -1161,6 +1437,13 @@ impl Validator<'_> {
                 "criteria",
                 "is empty: a scenario without pass/fail criteria would pass trivially",
             ));
+        }
+        for (k, n) in [
+            ("cups_held", c.cups_held.as_ref().map_or(0, |l| l.len())),
+            ("cup_at", c.cup_at.as_ref().map_or(0, |l| l.len())),
+            ("cup_on", c.cup_on.as_ref().map_or(0, |l| l.len())),
+        ] {
+            self.list(&format!("criteria.{k}"), n, limits::LIST)?;
         }
         if let Some(v) = c.max_body_drift {
             self.positive("criteria.max_body_drift", v)?;
@@ -1183,20 +1466,37 @@ impl Validator<'_> {
             }
         }
         if let Some(r) = &f.randomize {
-            for (k, v, lo) in [
-                ("obstacle_scale", r.obstacle_scale, Some(0.0)),
-                ("spawn_delay", r.spawn_delay, Some(0.0)),
-                ("position_offset", r.position_offset, None),
-                ("velocity", r.velocity, None),
-                ("perception_latency", r.perception_latency, Some(0.0)),
-                ("cup_limit_scale", r.cup_limit_scale, Some(0.0)),
-                ("drive_torque_scale", r.drive_torque_scale, Some(0.0)),
-                ("friction", r.friction, Some(0.0)),
+            // Each range within bounds, so that a draw is a sane number (and `hi - lo`
+            // cannot overflow to infinity).
+            for (k, v, lo, max) in [
+                ("obstacle_scale", r.obstacle_scale, Some(0.0), limits::SCALE),
+                ("spawn_delay", r.spawn_delay, Some(0.0), f.duration),
+                ("position_offset", r.position_offset, None, limits::DISTANCE),
+                ("velocity", r.velocity, None, limits::SPEED),
+                (
+                    "perception_latency",
+                    r.perception_latency,
+                    Some(0.0),
+                    f.duration,
+                ),
+                (
+                    "cup_limit_scale",
+                    r.cup_limit_scale,
+                    Some(0.0),
+                    limits::SCALE,
+                ),
+                (
+                    "drive_torque_scale",
+                    r.drive_torque_scale,
+                    Some(0.0),
+                    limits::SCALE,
+                ),
+                ("friction", r.friction, Some(0.0), limits::FRICTION),
             ] {
                 if let Some([a, b]) = v {
                     let key = format!("randomize.{k}");
-                    self.finite(&key, a)?;
-                    self.finite(&key, b)?;
+                    self.within(&key, a, -max, max)?;
+                    self.within(&key, b, -max, max)?;
                     if b < a {
                         return Err(self.bad(&key, format!("range [{a}, {b}] is reversed")));
                     }
@@ -1205,8 +1505,11 @@ impl Validator<'_> {
                     }
                 }
             }
-            if r.obstacle_shape.as_ref().is_some_and(|l| l.is_empty()) {
-                return Err(self.bad("randomize.obstacle_shape", "the list is empty"));
+            if let Some(l) = &r.obstacle_shape {
+                if l.is_empty() {
+                    return Err(self.bad("randomize.obstacle_shape", "the list is empty"));
+                }
+                self.list("randomize.obstacle_shape", l.len(), limits::LIST)?;
             }
         }
         if let Some(v) = c.min_clearance {
