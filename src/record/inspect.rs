@@ -19,7 +19,9 @@ pub struct ChannelReport {
 pub struct InspectReport {
     pub file: String,
     pub bytes: u64,
-    pub profile: String,
+    /// The MCAP header's profile (omitted when the writer left it empty).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub profile: Option<String>,
     pub library: String,
     /// Whether the summary section (written when the run finishes) is present.
     pub finished: bool,
@@ -31,16 +33,50 @@ pub struct InspectReport {
     /// The `/verdict` message, if the run wrote one.
     pub verdict: Option<serde_json::Value>,
     /// Set when the file ends early (e.g. the process was killed): what stopped reading.
+    /// Everything before it is reported.
     pub truncated: Option<String>,
+    /// Set when a record is damaged (a chunk's CRC, a length past its limit, a record that
+    /// does not parse): what stopped reading. Everything before it is reported, and
+    /// `trilimb inspect` exits 2.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub damaged: Option<String>,
 }
 
-/// Reads `path` as a trilimb MCAP log.
+/// Sorts a reader error into the report: the end of the file cut a record short
+/// (`truncated`, as when a run is killed), or a record is damaged.
+fn stop(e: mcap::McapError, truncated: &mut Option<String>, damaged: &mut Option<String>) {
+    let slot = match e {
+        mcap::McapError::UnexpectedEof => truncated,
+        _ => damaged,
+    };
+    slot.get_or_insert(e.to_string());
+}
+
+/// Largest log `inspect` reads (bytes): the whole file is held in memory.
+pub const MAX_LOG_BYTES: u64 = 1 << 30;
+
+/// Largest record, and largest chunk once decompressed, `inspect` accepts (bytes). A
+/// chunk's header states its uncompressed size, and a damaged header can state anything:
+/// the reader checks this bound before it allocates (trilimb writes 256 kB chunks).
+pub const MAX_RECORD_BYTES: usize = 64 << 20;
+
+/// Reads `path` as a trilimb MCAP log. Err: the file cannot be read, is not a regular
+/// file, is larger than [`MAX_LOG_BYTES`] or is not an MCAP file.
 pub fn inspect(path: &Path) -> Result<InspectReport, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let bytes = crate::error::read_bytes(path, MAX_LOG_BYTES).map_err(|e| e.to_string())?;
+    inspect_bytes(&path.display().to_string(), &bytes)
+}
+
+/// s of a log time in ns (a division, so that 29.88 s prints as 29.88).
+fn seconds(ns: u64) -> f64 {
+    ns as f64 / 1e9
+}
+
+/// [`inspect`] on the bytes of a file named `file`.
+pub fn inspect_bytes(file: &str, bytes: &[u8]) -> Result<InspectReport, String> {
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(format!(
-            "{}: not an MCAP file (no MCAP magic at the start)",
-            path.display()
+            "{file}: not an MCAP file (no MCAP magic at the start)"
         ));
     }
     let mut profile = String::new();
@@ -49,8 +85,11 @@ pub fn inspect(path: &Path) -> Result<InspectReport, String> {
     let mut attachments = Vec::new();
     let mut chunks = 0u64;
     let mut truncated = None;
-    for rec in mcap::read::LinearReader::new(&bytes)
-        .map_err(|e| format!("{}: not an MCAP file: {e}", path.display()))?
+    let mut damaged = None;
+    // Top-level records, chunks not opened (the mcap reader bounds every length by the
+    // file's size here).
+    for rec in mcap::read::LinearReader::new(bytes)
+        .map_err(|e| format!("{file}: not an MCAP file: {e}"))?
     {
         match rec {
             Ok(mcap::records::Record::Header(h)) => {
@@ -66,44 +105,85 @@ pub fn inspect(path: &Path) -> Result<InspectReport, String> {
             Ok(mcap::records::Record::Chunk { .. }) => chunks += 1,
             Ok(_) => {}
             Err(e) => {
-                truncated = Some(e.to_string());
+                stop(e, &mut truncated, &mut damaged);
                 break;
             }
         }
     }
-    let summary = mcap::read::Summary::read(&bytes).ok().flatten();
+    let summary = mcap::read::Summary::read(bytes).ok().flatten();
     let mut per: BTreeMap<u16, ChannelReport> = BTreeMap::new();
     let mut verdict = None;
     let mut messages = 0u64;
-    if let Ok(stream) = mcap::MessageStream::new(&bytes) {
-        for m in stream {
-            let m = match m {
-                Ok(m) => m,
-                Err(e) => {
-                    truncated.get_or_insert(e.to_string());
-                    break;
+    let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
+    let mut known: BTreeMap<u16, (String, String, u16)> = BTreeMap::new();
+    let on_message = |per: &mut BTreeMap<u16, ChannelReport>,
+                      known: &BTreeMap<u16, (String, String, u16)>,
+                      schemas: &BTreeMap<u16, String>,
+                      channel: u16,
+                      log_time: u64| {
+        let (topic, encoding, schema) = known.get(&channel)?;
+        let t = seconds(log_time);
+        let c = per.entry(channel).or_insert_with(|| ChannelReport {
+            topic: topic.clone(),
+            schema: schemas.get(schema).cloned().unwrap_or_default(),
+            encoding: encoding.clone(),
+            messages: 0,
+            first: None,
+            last: None,
+        });
+        c.messages += 1;
+        c.first.get_or_insert(t);
+        c.last = Some(t);
+        Some(c.topic.clone())
+    };
+    // Every record, chunks decompressed, each length and each chunk's uncompressed size
+    // checked against MAX_RECORD_BYTES before anything is allocated for it.
+    let mut reader = mcap::sans_io::LinearReader::new_with_options(
+        mcap::sans_io::LinearReaderOptions::default()
+            .with_skip_end_magic(true)
+            .with_prevalidate_chunk_crcs(true)
+            .with_record_length_limit(MAX_RECORD_BYTES),
+    );
+    let mut rest = bytes;
+    while let Some(event) = reader.next_event() {
+        match event {
+            Ok(mcap::sans_io::LinearReadEvent::ReadRequest(need)) => {
+                let n = need.min(rest.len());
+                reader.insert(n).copy_from_slice(&rest[..n]);
+                reader.notify_read(n);
+                rest = &rest[n..];
+            }
+            Ok(mcap::sans_io::LinearReadEvent::Record { data, opcode }) => {
+                match mcap::parse_record(opcode, data) {
+                    Ok(mcap::records::Record::Schema { header, .. }) => {
+                        schemas.insert(header.id, header.name);
+                    }
+                    Ok(mcap::records::Record::Channel(c)) => {
+                        known.insert(c.id, (c.topic, c.message_encoding, c.schema_id));
+                    }
+                    Ok(mcap::records::Record::Message { header, data }) => {
+                        messages += 1;
+                        let topic = on_message(
+                            &mut per,
+                            &known,
+                            &schemas,
+                            header.channel_id,
+                            header.log_time,
+                        );
+                        if topic.as_deref() == Some(super::topic::VERDICT) {
+                            verdict = serde_json::from_slice(&data).ok();
+                        }
+                    }
+                    Ok(_) => {}
+                    Err(e) => {
+                        stop(e, &mut truncated, &mut damaged);
+                        break;
+                    }
                 }
-            };
-            messages += 1;
-            let t = m.log_time as f64 * 1e-9;
-            let c = per.entry(m.channel.id).or_insert_with(|| ChannelReport {
-                topic: m.channel.topic.clone(),
-                schema: m
-                    .channel
-                    .schema
-                    .as_ref()
-                    .map(|s| s.name.clone())
-                    .unwrap_or_default(),
-                encoding: m.channel.message_encoding.clone(),
-                messages: 0,
-                first: None,
-                last: None,
-            });
-            c.messages += 1;
-            c.first.get_or_insert(t);
-            c.last = Some(t);
-            if m.channel.topic == super::topic::VERDICT {
-                verdict = serde_json::from_slice(&m.data).ok();
+            }
+            Err(e) => {
+                stop(e, &mut truncated, &mut damaged);
+                break;
             }
         }
     }
@@ -126,9 +206,9 @@ pub fn inspect(path: &Path) -> Result<InspectReport, String> {
     let mut channels: Vec<ChannelReport> = per.into_values().collect();
     channels.sort_by(|a, b| a.topic.cmp(&b.topic));
     Ok(InspectReport {
-        file: path.display().to_string(),
+        file: file.to_string(),
         bytes: bytes.len() as u64,
-        profile,
+        profile: Some(profile).filter(|p| !p.is_empty()),
         library,
         finished: summary.is_some(),
         messages,
@@ -138,6 +218,7 @@ pub fn inspect(path: &Path) -> Result<InspectReport, String> {
         attachments,
         verdict,
         truncated,
+        damaged,
     })
 }
 
@@ -159,6 +240,9 @@ impl std::fmt::Display for InspectReport {
         )?;
         if let Some(t) = &self.truncated {
             writeln!(f, "truncated: {t}")?;
+        }
+        if let Some(t) = &self.damaged {
+            writeln!(f, "DAMAGED: {t}")?;
         }
         writeln!(f, "channels:")?;
         for c in &self.channels {
@@ -197,11 +281,11 @@ impl std::fmt::Display for InspectReport {
                 {
                     writeln!(
                         f,
-                        "  [{}] {} {} (expected {})",
+                        "  {:<6} {} {} (expected {})",
                         if c["passed"].as_bool() == Some(true) {
-                            "ok"
+                            "[ok]"
                         } else {
-                            "FAIL"
+                            "[FAIL]"
                         },
                         c["name"].as_str().unwrap_or(""),
                         c["measured"].as_str().unwrap_or(""),
