@@ -1,24 +1,33 @@
 //! The `trilimb` command line: parses arguments, calls the library, maps the outcome
-//! to an exit code (0 pass, 1 fail, 2 bad input).
+//! to an exit code (0 pass, 1 fail, 2 bad input, 3 an output could not be written).
 
+use clap::builder::PossibleValuesParser;
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use trilimb::cli::parse;
 
 #[derive(Parser)]
 #[command(
     name = "trilimb",
     version,
-    about = "Physics-simulated test bench for a three-limb wall-climbing robot"
+    about = "Physics-simulated test bench for a three-limb wall-climbing robot",
+    after_help = "Exit codes: 0 pass, 1 fail (also interrupted, timeout), 2 bad input, 3 an output (log, report, stdout) could not be written."
 )]
 struct Cli {
     #[command(subcommand)]
     command: Cmd,
 }
 
+/// The planners a scenario can be run with (`--planner`), as the scenario names them.
+fn planners() -> PossibleValuesParser {
+    PossibleValuesParser::new(trilimb::scenario::PLANNERS)
+}
+
 #[derive(Subcommand)]
 enum Cmd {
-    /// Run one scenario, judge it and record it: exit 0 pass, 1 fail, 2 bad input.
+    /// Run one scenario, judge it and record it: exit 0 pass, 1 fail, 2 bad input, 3 the
+    /// log could not be written.
     Run {
         /// Scenario file (worlds/*.toml).
         scenario: PathBuf,
@@ -28,17 +37,19 @@ enum Cmd {
         /// No progress on stderr.
         #[arg(long, short)]
         quiet: bool,
-        /// Where to write the MCAP log (default logs/<scenario>-s<seed>.mcap).
+        /// Where to write the MCAP log [default: logs/<scenario>-s<seed>.mcap]. It may
+        /// replace an older log, never an input file or another kind of file.
         #[arg(long)]
         out: Option<PathBuf>,
         /// Do not record.
         #[arg(long)]
         no_record: bool,
-        /// Wall-clock limit (s): a run still going then ends with the verdict `timeout`.
-        #[arg(long, default_value_t = 600.0)]
+        /// Wall-clock limit in seconds, loading included: a run still going then ends with
+        /// the verdict `timeout`.
+        #[arg(long, default_value = "600", value_parser = parse::seconds)]
         max_wall: f64,
-        /// Run with this planner instead of the scenario's (as `sweep --planner`).
-        #[arg(long)]
+        /// Run the scenario's task with this planner instead of its own.
+        #[arg(long, value_parser = planners())]
         planner: Option<String>,
     },
     /// Print the robot model, or with --fk the world pose of every link per configuration.
@@ -46,24 +57,33 @@ enum Cmd {
         /// Sidecar file of the model.
         #[arg(default_value = "models/three_limb.toml")]
         model: PathBuf,
-        /// JSON list of {"name", "q": {joint: angle}, "base": {"xyz", "wxyz"}}.
+        /// JSON list of {"name", "q": {joint: angle in rad}, "base": {"xyz" in m, "wxyz"}}.
         #[arg(long)]
         fk: Option<PathBuf>,
     },
-    /// Run a reach scenario with several planners and seeds and compare them.
+    /// Run a reach scenario with several planners and seeds and compare them (progress on
+    /// stderr, the table or JSON on stdout).
     Compare {
+        /// Scenario file with a reach task ([task.reach]).
         scenario: PathBuf,
-        /// Comma-separated planners (progressive_ga, vsga).
-        #[arg(long, default_value = "progressive_ga,vsga")]
-        planners: String,
-        /// Seeds A..B (B excluded).
-        #[arg(long, default_value = "0..10")]
-        seeds: String,
+        /// Comma-separated planners of a reach task.
+        #[arg(
+            long,
+            default_value = "progressive_ga,vsga",
+            value_delimiter = ',',
+            value_parser = PossibleValuesParser::new(trilimb::batch::compare::REACH_PLANNERS)
+        )]
+        planners: Vec<String>,
+        /// Seeds FIRST..=LAST (both included), or one seed.
+        #[arg(long, default_value = "0..=9", value_parser = parse::seed_range)]
+        seeds: (u64, u64),
+        /// One JSON object (summary per planner, every run) instead of the table.
         #[arg(long)]
         json: bool,
     },
     /// Run every scenario of a folder in parallel: a table (or --json lines) and a JUnit
-    /// report; exit 0 only if every scenario passes, 2 if one is bad input.
+    /// report; exit 0 only if every scenario passes, 2 if one is bad input, 3 if a report
+    /// cannot be written, else 1.
     Suite {
         /// Folder of scenario files.
         #[arg(default_value = "worlds")]
@@ -74,57 +94,69 @@ enum Cmd {
         /// Also write a JUnit XML report here.
         #[arg(long)]
         junit: Option<PathBuf>,
-        /// Worker threads (default: one per core).
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
+        /// Worker threads [default: one per core].
+        #[arg(long, value_parser = parse::threads)]
+        threads: Option<usize>,
         /// Do not record.
         #[arg(long)]
         no_record: bool,
-        /// Wall-clock limit per scenario (s).
-        #[arg(long, default_value_t = 600.0)]
+        /// Wall-clock limit per scenario in seconds.
+        #[arg(long, default_value = "600", value_parser = parse::seconds)]
         max_wall: f64,
     },
     /// Randomised runs of one scenario in parallel (each seed draws its own [randomize]
     /// values): success rate with a 95% Wilson interval, failure reasons, distributions.
+    /// Exit 0 every run passed, 1 one failed or was interrupted, 2 bad input, 3 a log or
+    /// stdout could not be written.
     Sweep {
+        /// Scenario file (worlds/sweeps/*.toml have [randomize]).
         scenario: PathBuf,
-        /// Number of runs (seeds SEED..SEED+RUNS).
-        #[arg(long, default_value_t = 100)]
+        /// Number of runs: seeds SEED..=SEED+RUNS-1.
+        #[arg(long, default_value = "100", value_parser = parse::runs)]
         runs: u64,
         /// First seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Run with this planner instead of the scenario's.
-        #[arg(long)]
+        /// Run the scenario's task with this planner instead of its own.
+        #[arg(long, value_parser = planners())]
         planner: Option<String>,
-        /// Run only shard I of N (default: from SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT,
-        /// or JOB_COMPLETION_INDEX with TRILIMB_SHARDS).
-        #[arg(long)]
-        shard: Option<String>,
-        /// Worker threads (default: one per core).
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
-        /// One JSON result line per run on stdout (the report goes to stderr).
+        /// Run only shard I of N: the runs whose index is I mod N [default: from
+        /// SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT, or JOB_COMPLETION_INDEX with
+        /// TRILIMB_SHARDS].
+        #[arg(long, value_name = "I/N", value_parser = parse::shard)]
+        shard: Option<(u64, u64)>,
+        /// Worker threads [default: one per core].
+        #[arg(long, value_parser = parse::threads)]
+        threads: Option<usize>,
+        /// One JSON result line per run on stdout, written as runs finish, in seed order
+        /// (the report goes to stderr).
         #[arg(long)]
         json: bool,
-        /// Which runs keep their log: all, failing, none.
-        #[arg(long, default_value = "failing")]
-        record: String,
-        /// Wall-clock limit per run (s).
-        #[arg(long, default_value_t = 600.0)]
+        /// Which runs keep their MCAP log.
+        #[arg(long, value_enum, default_value = "failing")]
+        record: trilimb::batch::sweep::RecordMode,
+        /// Wall-clock limit per run in seconds.
+        #[arg(long, default_value = "600", value_parser = parse::seconds)]
         max_wall: f64,
     },
-    /// Merge sweep result files (JSON lines of `sweep --json`) into one report.
+    /// Merge sweep result files (JSON lines of `sweep --json`, e.g. one per shard) into the
+    /// report one unsharded sweep gives. Exit 0 every run passed, 1 one failed or was
+    /// interrupted, 2 bad input (unreadable, not sweep output, lines of different sweeps, a
+    /// seed run twice).
     Merge {
+        /// Result files of the shards of one sweep.
+        #[arg(required = true, num_args = 1..)]
         results: Vec<PathBuf>,
         /// The merged run lines in seed order on stdout (the report goes to stderr).
         #[arg(long)]
         json: bool,
     },
-    /// Summarise a recorded MCAP log.
+    /// Summarise a recorded MCAP log: channels, metadata, attachments, verdict. Exit 2 if it
+    /// is not an MCAP file or is damaged.
     Inspect {
+        /// The .mcap file.
         log: PathBuf,
-        /// Machine-readable output.
+        /// The summary as JSON.
         #[arg(long)]
         json: bool,
     },
@@ -138,6 +170,7 @@ fn main() -> ExitCode {
             return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
         }
     };
+    let command_line = || std::env::args().collect::<Vec<_>>().join(" ");
     let code = match cli.command {
         Cmd::Run {
             scenario,
@@ -153,7 +186,7 @@ fn main() -> ExitCode {
             progress: !quiet,
             out,
             record: !no_record,
-            command_line: std::env::args().collect::<Vec<_>>().join(" "),
+            command_line: command_line(),
             max_wall,
             planner,
         }),
@@ -171,7 +204,7 @@ fn main() -> ExitCode {
             threads,
             record: !no_record,
             max_wall,
-            command_line: std::env::args().collect::<Vec<_>>().join(" "),
+            command_line: command_line(),
         }),
         Cmd::Sweep {
             scenario,
@@ -193,7 +226,7 @@ fn main() -> ExitCode {
             json,
             record,
             max_wall,
-            command_line: std::env::args().collect::<Vec<_>>().join(" "),
+            command_line: command_line(),
         }),
         Cmd::Merge { results, json } => trilimb::cli::merge(&results, json),
         Cmd::Inspect { log, json } => trilimb::cli::inspect(&log, json),
@@ -203,7 +236,7 @@ fn main() -> ExitCode {
             planners,
             seeds,
             json,
-        } => trilimb::cli::compare(&scenario, &planners, &seeds, json),
+        } => trilimb::cli::compare(&scenario, &planners, seeds, json),
     };
     ExitCode::from(code)
 }

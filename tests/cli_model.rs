@@ -78,7 +78,7 @@ fn compare_reports_each_planner_over_the_seeds() {
             "--planners",
             "progressive_ga,vsga",
             "--seeds",
-            "1..3",
+            "1..=2",
             "--json",
         ])
         .output()

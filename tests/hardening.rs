@@ -61,7 +61,7 @@ fn the_watchdog_ends_a_long_run_with_the_verdict_timeout() {
 
 #[cfg(unix)]
 #[test]
-fn a_killed_run_leaves_a_log_readable_up_to_its_last_complete_chunk() {
+fn a_killed_run_leaves_a_partial_log_readable_up_to_its_last_complete_chunk() {
     let d = tmp("sigkill");
     let out = d.join("k.mcap");
     let mut child = Command::new(bin())
@@ -76,6 +76,19 @@ fn a_killed_run_leaves_a_log_readable_up_to_its_last_complete_chunk() {
     std::thread::sleep(std::time::Duration::from_secs(6));
     child.kill().unwrap();
     child.wait().unwrap();
+    // The log's path never holds a half-written file: what the killed run wrote is its
+    // `.partial` file beside it.
+    assert!(!out.exists(), "a killed run left a file at the log's path");
+    let partial: Vec<PathBuf> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            let n = p.file_name().unwrap().to_string_lossy().to_string();
+            n.starts_with("k.mcap.") && n.ends_with(".partial")
+        })
+        .collect();
+    assert_eq!(partial.len(), 1, "{partial:?}");
+    let out = partial[0].clone();
     let bytes = std::fs::read(&out).unwrap();
     assert!(
         mcap::read::Summary::read(&bytes).ok().flatten().is_none(),

@@ -36,7 +36,8 @@ spec:
           args:
             - >-
               target/release/trilimb sweep "$SCENARIO" --runs "$RUNS" --json --record none --threads 1
-              > /results/shard-$JOB_COMPLETION_INDEX.jsonl.part &&
+              > /results/shard-$JOB_COMPLETION_INDEX.jsonl.part;
+              rc=$?; [ "$rc" -le 1 ] || exit "$rc";
               mv /results/shard-$JOB_COMPLETION_INDEX.jsonl.part /results/shard-$JOB_COMPLETION_INDEX.jsonl
           volumeMounts:
             - name: results

@@ -96,15 +96,16 @@ sbatch --wait --array=0-2 --chdir="$ROOT" --output="$W/log/task-%a.log" \
     --export=ALL,SCENARIO="$SCENARIO",RUNS="$RUNS",OUT="$OUT",TRILIMB="$TRILIMB" \
     "$ROOT/deploy/slurm/sweep.sbatch"
 ls "$OUT"
-"$TRILIMB" merge "$OUT"/shard-*.jsonl --json 2>/dev/null | python3 -c '
+# merge and sweep exit 1 when a run failed (stand_random loses cups on some seeds).
+{ "$TRILIMB" merge "$OUT"/shard-*.jsonl --json 2>/dev/null || [ $? -eq 1 ]; } | python3 -c '
 import json, sys
 for l in sys.stdin:
     d = json.loads(l); d.pop("timing"); print(json.dumps(d, sort_keys=True))' > "$W/merged.jsonl"
-(cd "$ROOT" && "$TRILIMB" sweep "$SCENARIO" --runs "$RUNS" --json --record none 2>/dev/null) | python3 -c '
+(cd "$ROOT" && { "$TRILIMB" sweep "$SCENARIO" --runs "$RUNS" --json --record none 2>/dev/null || [ $? -eq 1 ]; }) | python3 -c '
 import json, sys
 for l in sys.stdin:
     d = json.loads(l); d.pop("timing"); print(json.dumps(d, sort_keys=True))' > "$W/whole.jsonl"
-"$TRILIMB" merge "$OUT"/shard-*.jsonl
+"$TRILIMB" merge "$OUT"/shard-*.jsonl || [ $? -eq 1 ]
 if cmp -s "$W/merged.jsonl" "$W/whole.jsonl" && [ "$(wc -l < "$W/whole.jsonl")" -eq "$RUNS" ]; then
     echo "slurm: 3 array tasks merged = the unsharded sweep ($RUNS runs)"
 else

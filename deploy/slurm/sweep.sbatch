@@ -23,7 +23,11 @@ TRILIMB=${TRILIMB:-target/release/trilimb}
 mkdir -p "$OUT"
 extra=()
 if [ -n "${PLANNER:-}" ]; then extra+=(--planner "$PLANNER"); fi
+# Exit 0: every run passed; 1: a run failed or was interrupted (its line says which), the
+# shard's lines are written either way; 2 bad input or 3 a write error: the task fails.
+rc=0
 "$TRILIMB" sweep "$SCENARIO" --runs "$RUNS" --seed "$SEED" --json --record none \
     --threads "${SLURM_CPUS_PER_TASK:-1}" "${extra[@]}" \
-    > "$OUT/shard-${SLURM_ARRAY_TASK_ID}.jsonl.part"
+    > "$OUT/shard-${SLURM_ARRAY_TASK_ID}.jsonl.part" || rc=$?
+if [ "$rc" -gt 1 ]; then exit "$rc"; fi
 mv "$OUT/shard-${SLURM_ARRAY_TASK_ID}.jsonl.part" "$OUT/shard-${SLURM_ARRAY_TASK_ID}.jsonl"

@@ -45,7 +45,10 @@ fn mean(v: &[f64]) -> Option<f64> {
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
 
-/// Runs `sc` with each planner for each seed, two runs at a time (each run is
+/// The planners `compare` takes: those of a reach task.
+pub const REACH_PLANNERS: [&str; 3] = ["progressive_ga", "vsga", "rrt_connect"];
+
+/// Runs `sc` with each planner for each seed, one run per core at a time (each run is
 /// deterministic; the order of results is planner then seed).
 pub fn compare(
     model: &RobotModel,
@@ -53,55 +56,55 @@ pub fn compare(
     planners: &[String],
     seeds: &[u64],
 ) -> (Vec<CompareRun>, Vec<CompareSummary>) {
+    compare_with(model, sc, planners, seeds, &|_, _, _| {})
+}
+
+/// [`compare`], calling `on_run(run, finished, total)` as each run finishes (in whatever
+/// order they finish).
+pub fn compare_with(
+    model: &RobotModel,
+    sc: &Scenario,
+    planners: &[String],
+    seeds: &[u64],
+    on_run: &(dyn Fn(&CompareRun, usize, usize) + Sync),
+) -> (Vec<CompareRun>, Vec<CompareSummary>) {
+    use rayon::prelude::*;
     let jobs: Vec<(String, u64)> = planners
         .iter()
         .flat_map(|p| seeds.iter().map(move |s| (p.clone(), *s)))
         .collect();
-    let workers = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1)
-        .max(1);
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results = std::sync::Mutex::new(vec![None; jobs.len()]);
-    std::thread::scope(|scope| {
-        for _ in 0..workers {
-            scope.spawn(|| loop {
-                let i = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-                let Some((planner, seed)) = jobs.get(i) else {
-                    break;
-                };
-                let mut s = sc.clone();
-                s.task.planner = planner.clone();
-                let r = run(
-                    model,
-                    &s,
-                    &RunOptions {
-                        seed: Some(*seed),
-                        ..RunOptions::default()
-                    },
-                );
-                let m = &r.metrics;
-                let out = CompareRun {
-                    planner: planner.clone(),
-                    seed: *seed,
-                    passed: r.verdict.passed(),
-                    failed_criteria: r.verdict.failed_measured(),
-                    time_to_target: m.reach_time,
-                    cup_path_length: m.cup_path_length,
-                    joint_travel: m.joint_travel,
-                    oscillations: m.oscillations,
-                    phases: m.plan_times.len(),
-                    plan_ms_per_phase: mean(&m.plan_times).unwrap_or(0.0) * 1e3,
-                };
-                results.lock().expect("no panics while holding the lock")[i] = Some(out);
-            });
-        }
-    });
-    let runs: Vec<CompareRun> = results
-        .into_inner()
-        .expect("lock")
-        .into_iter()
-        .flatten()
+    let finished = std::sync::atomic::AtomicUsize::new(0);
+    let runs: Vec<CompareRun> = jobs
+        .par_iter()
+        .with_max_len(1)
+        .map(|(planner, seed)| {
+            let mut s = sc.clone();
+            s.task.planner = planner.clone();
+            let r = run(
+                model,
+                &s,
+                &RunOptions {
+                    seed: Some(*seed),
+                    ..RunOptions::default()
+                },
+            );
+            let m = &r.metrics;
+            let out = CompareRun {
+                planner: planner.clone(),
+                seed: *seed,
+                passed: r.verdict.passed(),
+                failed_criteria: r.verdict.failed_measured(),
+                time_to_target: m.reach_time,
+                cup_path_length: m.cup_path_length,
+                joint_travel: m.joint_travel,
+                oscillations: m.oscillations,
+                phases: m.plan_times.len(),
+                plan_ms_per_phase: mean(&m.plan_times).unwrap_or(0.0) * 1e3,
+            };
+            let n = finished.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+            on_run(&out, n, jobs.len());
+            out
+        })
         .collect();
     let summaries = planners
         .iter()

@@ -3,9 +3,9 @@
 //! that a CI system shows each scenario as a test case.
 
 use super::default_log_path;
+use super::log::{check_log_path, LogSink};
 use crate::model::RobotModel;
-use crate::record::Recorder;
-use crate::runner::{run_observed, NoObserver, RunObserver, RunOptions};
+use crate::runner::{run_observed, NoObserver, RunObserver, RunOptions, RunResult};
 use crate::scenario::Scenario;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
@@ -35,7 +35,8 @@ pub struct SuiteCase {
     pub scenario: String,
     pub planner: String,
     pub seed: u64,
-    /// pass, fail, physics_diverged, interrupted, timeout, bad_input, not_run
+    /// pass, fail, physics_diverged, interrupted, timeout, bad_input, error (the run
+    /// panicked, or its log could not be written), not_run
     pub status: String,
     pub passed: bool,
     /// "criterion: measured (expected ...)" of each failed criterion.
@@ -77,53 +78,115 @@ fn case_of_error(file: &Path, status: &str, e: String) -> SuiteCase {
     }
 }
 
-/// Runs one scenario file as the suite does.
-pub fn run_case(file: &Path, opts: &SuiteOptions) -> SuiteCase {
+/// How one run is done: [`run_observed`], or a stand-in in tests.
+pub type Runner =
+    dyn Fn(&RobotModel, &Scenario, &RunOptions, &mut dyn RunObserver) -> RunResult + Sync;
+
+/// A scenario file loaded for the suite, with the log path it will write.
+struct Loaded {
+    sc: Scenario,
+    model: RobotModel,
+    log: PathBuf,
+}
+
+/// Loads every file; gives each loaded scenario its log path: `logs/<name>-s<seed>.mcap`,
+/// or, when several files of the suite share a name and seed (two entries must never
+/// write one log), `logs/<name>-s<seed>-<file stem>.mcap`.
+fn load_all(files: &[PathBuf]) -> Vec<Result<Loaded, Box<SuiteCase>>> {
+    let loaded: Vec<Result<(Scenario, RobotModel), Box<SuiteCase>>> = files
+        .iter()
+        .map(|f| {
+            super::load(f).map_err(|e| {
+                let status = if e.is_bad_input() {
+                    "bad_input"
+                } else {
+                    "error"
+                };
+                Box::new(case_of_error(f, status, e.to_string()))
+            })
+        })
+        .collect();
+    let mut uses: std::collections::HashMap<PathBuf, usize> = Default::default();
+    for (sc, _) in loaded.iter().flatten() {
+        *uses.entry(default_log_path(&sc.name, sc.seed)).or_default() += 1;
+    }
+    loaded
+        .into_iter()
+        .zip(files)
+        .map(|(l, f)| {
+            let (sc, model) = l?;
+            let mut log = default_log_path(&sc.name, sc.seed);
+            if uses[&log] > 1 {
+                let stem = f.file_stem().unwrap_or_default().to_string_lossy();
+                log = log.with_file_name(format!("{}-s{}-{stem}.mcap", sc.name, sc.seed));
+            }
+            Ok(Loaded { sc, model, log })
+        })
+        .collect()
+}
+
+/// What a panic carried, as text.
+fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
+    p.downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| p.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic without a message".into())
+}
+
+/// Runs one loaded scenario as the suite does. A panic inside the run is caught and
+/// reported as this case's `error` (its log removed), so one scenario cannot take the
+/// suite down.
+fn run_loaded(file: &Path, l: &Loaded, opts: &SuiteOptions, runner: &Runner) -> SuiteCase {
     if opts.stop.load(Ordering::SeqCst) {
         return case_of_error(file, "not_run", "interrupted before it started".into());
     }
-    let loaded = Scenario::load(file).and_then(|sc| {
-        let m = RobotModel::load(&sc.model_path)?;
-        sc.check_model(&m)?;
-        Ok((sc, m))
-    });
-    let (sc, model) = match loaded {
-        Ok(x) => x,
-        Err(e) => {
-            let status = if e.is_bad_input() {
-                "bad_input"
-            } else {
-                "error"
-            };
-            return case_of_error(file, status, e.to_string());
-        }
-    };
-    let mut recorder = None;
+    let (sc, model) = (&l.sc, &l.model);
+    let mut sink = None;
     if opts.record {
-        match Recorder::create(
-            &default_log_path(&sc.name, sc.seed),
-            opts.command_line.clone(),
-        ) {
-            Ok(r) => recorder = Some(r),
+        if let Err(e) = check_log_path(&l.log, &super::input_files(sc, model)) {
+            return case_of_error(file, "bad_input", e.to_string());
+        }
+        match LogSink::create(&l.log, opts.command_line.clone(), Some(opts.stop.clone())) {
+            Ok(s) => sink = Some(s),
             Err(e) => return case_of_error(file, "error", e.to_string()),
         }
     }
     let run_opts = RunOptions {
         seed: None,
         progress: false,
-        stop: Some(opts.stop.clone()),
+        stop: Some(
+            sink.as_ref()
+                .map_or_else(|| opts.stop.clone(), |s| s.stop_flag()),
+        ),
         max_wall: Some(opts.max_wall),
     };
-    let observer: &mut dyn RunObserver = match recorder.as_mut() {
-        Some(r) => r,
-        None => &mut NoObserver,
+    let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let observer: &mut dyn RunObserver = match sink.as_mut() {
+            Some(s) => s,
+            None => &mut NoObserver,
+        };
+        runner(model, sc, &run_opts, observer)
+    }));
+    let r = match ran {
+        Ok(r) => r,
+        Err(p) => {
+            drop(sink);
+            let mut c = case_of_error(
+                file,
+                "error",
+                format!("the run panicked: {}", panic_message(p.as_ref())),
+            );
+            c.scenario = sc.name.clone();
+            c.planner = sc.task.planner.clone();
+            c.seed = sc.seed;
+            return c;
+        }
     };
-    let r = run_observed(&model, &sc, &run_opts, observer);
     let mut log = None;
     let mut error = None;
-    if let Some(mut rec) = recorder {
-        match rec.close() {
-            Ok(()) => log = Some(rec.path().to_path_buf()),
+    if let Some(s) = sink {
+        match s.finish() {
+            Ok(p) => log = Some(p),
             Err(e) => error = Some(e.to_string()),
         }
     }
@@ -132,7 +195,11 @@ pub fn run_case(file: &Path, opts: &SuiteOptions) -> SuiteCase {
         scenario: sc.name.clone(),
         planner: sc.task.planner.clone(),
         seed: r.seed,
-        status: r.verdict.status.name().to_string(),
+        status: if error.is_some() {
+            "error".to_string()
+        } else {
+            r.verdict.status.name().to_string()
+        },
         passed: r.verdict.passed() && error.is_none(),
         failed: r
             .verdict
@@ -155,6 +222,12 @@ pub fn run_case(file: &Path, opts: &SuiteOptions) -> SuiteCase {
 
 /// Runs every file on a pool of `opts.threads` workers; the cases come back in file order.
 pub fn run_suite(files: &[PathBuf], opts: &SuiteOptions) -> Vec<SuiteCase> {
+    run_suite_with(files, opts, &run_observed)
+}
+
+/// [`run_suite`] with each run done by `runner`.
+pub fn run_suite_with(files: &[PathBuf], opts: &SuiteOptions, runner: &Runner) -> Vec<SuiteCase> {
+    let loaded = load_all(files);
     let bar = indicatif::ProgressBar::new(files.len() as u64);
     if opts.progress && std::io::IsTerminal::is_terminal(&std::io::stderr()) {
         bar.set_style(
@@ -169,8 +242,12 @@ pub fn run_suite(files: &[PathBuf], opts: &SuiteOptions) -> Vec<SuiteCase> {
     let work = || -> Vec<SuiteCase> {
         files
             .par_iter()
-            .map(|f| {
-                let c = run_case(f, opts);
+            .zip(loaded.par_iter())
+            .map(|(f, l)| {
+                let c = match l {
+                    Ok(l) => run_loaded(f, l, opts, runner),
+                    Err(c) => (**c).clone(),
+                };
                 bar.inc(1);
                 bar.set_message(format!("{} {}", c.scenario, c.status));
                 c
@@ -258,13 +335,15 @@ fn xml_escape(s: &str) -> String {
 
 /// A JUnit XML report: one `testcase` per scenario (classname `trilimb.<planner>`), a
 /// `failure` for a scenario that ran and failed, an `error` for one that could not run.
-pub fn junit(suite_name: &str, cases: &[SuiteCase]) -> String {
+/// `wall_time` (s): the suite's wall-clock time (the cases ran in parallel, so it is not
+/// the sum of theirs).
+pub fn junit(suite_name: &str, cases: &[SuiteCase], wall_time: f64) -> String {
     let failures = cases
         .iter()
         .filter(|c| !c.passed && c.error.is_none())
         .count();
     let errors = cases.iter().filter(|c| c.error.is_some()).count();
-    let time: f64 = cases.iter().map(|c| c.wall_time).sum();
+    let time = wall_time;
     let mut s = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
     s += &format!(
         "<testsuites name=\"trilimb\" tests=\"{}\" failures=\"{failures}\" errors=\"{errors}\" time=\"{time:.3}\">\n",

@@ -4,19 +4,18 @@
 //! count and the distributions of time to goal and minimum clearance. Per-run JSON lines
 //! carry everything the report needs, so shards merge into exactly the unsharded report.
 
-use super::default_log_path;
+use super::log::LogSink;
+use super::{default_log_path, MAX_RUNS};
 use crate::model::RobotModel;
-use crate::record::Recorder;
 use crate::runner::{run_observed, NoObserver, RunObserver, RunOptions};
 use crate::scenario::Scenario;
-use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 
 /// Which runs keep their MCAP log.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum RecordMode {
     /// Every run.
     All,
@@ -32,6 +31,7 @@ pub struct SweepOptions {
     pub base_seed: u64,
     /// Shard `index` of `count`: the runs whose position in the seed list ≡ index mod count.
     pub shard: Option<(u64, u64)>,
+    /// Worker threads (0: one per core).
     pub threads: usize,
     pub record: RecordMode,
     pub stop: Arc<AtomicBool>,
@@ -62,7 +62,22 @@ pub struct RunLine {
     /// m, smallest robot–obstacle clearance (None: no obstacle appeared).
     pub min_clearance: Option<f64>,
     pub log: Option<String>,
+    /// Why the run's log could not be written (the run was stopped there).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub log_error: Option<String>,
+    /// Digest of the scenario, model and rule files ([`super::inputs_digest`]): `merge`
+    /// refuses lines of different inputs.
+    #[serde(default)]
+    pub inputs: Option<String>,
     pub timing: Timing,
+}
+
+impl RunLine {
+    /// The run ended early on SIGINT/SIGTERM: it says nothing about the robot, and a
+    /// rerun of its seed replaces it in `merge`.
+    pub fn interrupted(&self) -> bool {
+        self.status == "interrupted"
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -72,12 +87,31 @@ pub struct Timing {
     pub plan_median: Option<f64>,
 }
 
-/// The seeds a (shard of a) sweep runs, in order.
+/// The seeds a (shard of a) sweep runs, in order: the runs `i` of `0..runs` with
+/// `i ≡ k mod n` for shard `(k, n)`, seed `base + i` (stepped to, never scanned; the caller
+/// checks that the last seed fits a u64, and seeds past it are left out).
 pub fn seeds(base: u64, runs: u64, shard: Option<(u64, u64)>) -> Vec<u64> {
-    (0..runs)
-        .filter(|i| shard.is_none_or(|(k, n)| i % n == k))
-        .map(|i| base + i)
+    let (k, n) = shard.unwrap_or((0, 1));
+    let n = usize::try_from(n.max(1)).unwrap_or(usize::MAX);
+    (k..runs)
+        .step_by(n)
+        .map_while(|i| base.checked_add(i))
         .collect()
+}
+
+/// Checks a sweep's size: 1..=[`MAX_RUNS`] runs whose last seed fits a u64. Err: what
+/// is wrong, naming the option.
+pub fn check_runs(base: u64, runs: u64) -> Result<(), String> {
+    if runs == 0 || runs > MAX_RUNS {
+        return Err(format!("--runs {runs}: must be in 1..={MAX_RUNS}"));
+    }
+    if base.checked_add(runs - 1).is_none() {
+        return Err(format!(
+            "--seed {base} --runs {runs}: the last seed would be past {}",
+            u64::MAX
+        ));
+    }
+    Ok(())
 }
 
 /// The shard from the environment: Slurm array jobs (`SLURM_ARRAY_TASK_ID`,
@@ -104,6 +138,9 @@ pub fn shard_from_env(get: impl Fn(&str) -> Option<String>) -> Result<Option<(u6
         Some((i, n, k)) if n == 0 || i >= n => {
             Err(format!("{k}={i} is not below the shard count {n}"))
         }
+        Some((_, n, k)) if n > MAX_RUNS => Err(format!(
+            "{k}: {n} shards, more than the {MAX_RUNS} runs a sweep may have"
+        )),
         Some((i, n, _)) => Ok(Some((i, n))),
         None => Ok(None),
     }
@@ -125,6 +162,11 @@ pub fn parse_shard(s: &str) -> Result<(u64, u64), String> {
     if n == 0 || i >= n {
         return Err(format!("--shard {s}: need 0 <= I < N"));
     }
+    if n > MAX_RUNS {
+        return Err(format!(
+            "--shard {s}: N is more than the {MAX_RUNS} runs a sweep may have"
+        ));
+    }
     Ok((i, n))
 }
 
@@ -141,49 +183,102 @@ fn median(v: &mut [f64]) -> Option<f64> {
     })
 }
 
-/// Runs one seed of the sweep.
-pub fn run_one(model: &RobotModel, sc: &Scenario, seed: u64, opts: &SweepOptions) -> RunLine {
+/// Runs one seed of the sweep. `inputs`: [`super::inputs_digest`] of the scenario.
+pub fn run_one(
+    model: &RobotModel,
+    sc: &Scenario,
+    seed: u64,
+    opts: &SweepOptions,
+    inputs: &str,
+) -> RunLine {
     let log_path = default_log_path(&sc.name, seed);
-    let mut recorder = match opts.record {
+    let mut log_error = None;
+    let mut sink = match opts.record {
         RecordMode::None => None,
-        _ => Recorder::create(&log_path, opts.command_line.clone()).ok(),
+        _ => match LogSink::create(
+            &log_path,
+            opts.command_line.clone(),
+            Some(opts.stop.clone()),
+        ) {
+            Ok(s) => Some(s),
+            Err(e) => {
+                log_error = Some(e.to_string());
+                None
+            }
+        },
     };
     let run_opts = RunOptions {
         seed: Some(seed),
         progress: false,
-        stop: Some(opts.stop.clone()),
+        stop: Some(
+            sink.as_ref()
+                .map_or_else(|| opts.stop.clone(), |s| s.stop_flag()),
+        ),
         max_wall: Some(opts.max_wall),
     };
-    let observer: &mut dyn RunObserver = match recorder.as_mut() {
-        Some(r) => r,
-        None => &mut NoObserver,
+    let r = if log_error.is_some() {
+        None
+    } else {
+        let observer: &mut dyn RunObserver = match sink.as_mut() {
+            Some(s) => s,
+            None => &mut NoObserver,
+        };
+        Some(run_observed(model, sc, &run_opts, observer))
     };
-    let r = run_observed(model, sc, &run_opts, observer);
-    let passed = r.verdict.passed();
     let mut log = None;
-    if let Some(mut rec) = recorder {
-        if rec.close().is_ok() {
-            if passed && opts.record == RecordMode::Failing {
-                let _ = std::fs::remove_file(&log_path);
-            } else {
-                log = Some(log_path.display().to_string());
+    if let Some(s) = sink {
+        let keep = r.as_ref().is_some_and(|r| !r.verdict.passed())
+            || opts.record == RecordMode::All
+            || s.error().is_some();
+        if keep {
+            match s.finish() {
+                Ok(p) => log = Some(p.display().to_string()),
+                Err(e) => log_error = Some(e.to_string()),
             }
+        } else {
+            s.discard();
         }
     }
+    let drawn = serde_json::to_value(sc.drawn(seed)).unwrap_or_default();
+    let Some(r) = r else {
+        // The log could not even be created: the run did not start.
+        return RunLine {
+            scenario: sc.name.clone(),
+            planner: sc.task.planner.clone(),
+            seed,
+            drawn,
+            status: "interrupted".into(),
+            passed: false,
+            failed: Vec::new(),
+            measured: Vec::new(),
+            sim_time: 0.0,
+            time_to_goal: None,
+            min_clearance: None,
+            log: None,
+            log_error,
+            inputs: Some(inputs.to_string()),
+            timing: Timing {
+                wall: 0.0,
+                plan_median: None,
+            },
+        };
+    };
     let mut plan_times = r.metrics.plan_times.clone();
     RunLine {
         scenario: sc.name.clone(),
         planner: sc.task.planner.clone(),
         seed,
-        drawn: serde_json::to_value(sc.drawn(seed)).unwrap_or_default(),
+        drawn,
         status: r.verdict.status.name().to_string(),
-        passed,
+        passed: r.verdict.passed() && log_error.is_none(),
         failed: r.verdict.failed().map(|c| c.name.clone()).collect(),
         measured: r.verdict.failed_measured(),
         sim_time: r.metrics.sim_time,
         time_to_goal: r.metrics.task_time.filter(|_| r.metrics.task_complete),
         min_clearance: Some(r.metrics.min_clearance).filter(|c| c.is_finite()),
         log,
+        log_error,
+        inputs: Some(inputs.to_string()),
         timing: Timing {
             wall: r.wall_time,
             plan_median: median(&mut plan_times),
@@ -191,10 +286,19 @@ pub fn run_one(model: &RobotModel, sc: &Scenario, seed: u64, opts: &SweepOptions
     }
 }
 
-/// Runs the sweep's seeds on `opts.threads` workers; lines come back in seed order. Seeds
-/// not started when the stop flag rises are left out.
-pub fn run_sweep(model: &RobotModel, sc: &Scenario, opts: &SweepOptions) -> Vec<RunLine> {
+/// Runs the sweep's seeds on `opts.threads` workers and returns the lines in seed order.
+/// Each worker takes the next seed in order, and `on_line` is called with each line as
+/// soon as every earlier seed has finished too (in seed order: a `--json` sweep writes
+/// its lines as it goes, so a killed sweep keeps what finished). Seeds not started when
+/// the stop flag rises, or after a log could not be written, are left out.
+pub fn run_sweep(
+    model: &RobotModel,
+    sc: &Scenario,
+    opts: &SweepOptions,
+    on_line: &(dyn Fn(&RunLine) + Sync),
+) -> Vec<RunLine> {
     let list = seeds(opts.base_seed, opts.runs, opts.shard);
+    let inputs = super::inputs_digest(sc, model);
     let bar = indicatif::ProgressBar::new(list.len() as u64);
     if opts.progress && std::io::IsTerminal::is_terminal(&std::io::stderr()) {
         bar.set_style(
@@ -204,27 +308,66 @@ pub fn run_sweep(model: &RobotModel, sc: &Scenario, opts: &SweepOptions) -> Vec<
     } else {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
-    let work = || -> Vec<Option<RunLine>> {
-        list.par_iter()
-            .map(|&seed| {
-                if opts.stop.load(Ordering::SeqCst) {
-                    return None;
-                }
-                let l = run_one(model, sc, seed, opts);
-                bar.inc(1);
-                Some(l)
-            })
-            .collect()
+    let next = AtomicUsize::new(0);
+    let halt = AtomicBool::new(false);
+    // Finished lines waiting for an earlier seed, and the lines handed out in order.
+    let done: Mutex<(BTreeMap<usize, RunLine>, Vec<RunLine>)> =
+        Mutex::new((BTreeMap::new(), Vec::new()));
+    let work = || loop {
+        if opts.stop.load(Ordering::SeqCst) || halt.load(Ordering::SeqCst) {
+            break;
+        }
+        let i = next.fetch_add(1, Ordering::SeqCst);
+        let Some(&seed) = list.get(i) else {
+            break;
+        };
+        let l = run_one(model, sc, seed, opts, &inputs);
+        if l.log_error.is_some() {
+            halt.store(true, Ordering::SeqCst);
+        }
+        bar.inc(1);
+        let mut d = done.lock().unwrap_or_else(|p| p.into_inner());
+        d.0.insert(i, l);
+        loop {
+            let first = d.1.len();
+            let Some(l) = d.0.remove(&first) else {
+                break;
+            };
+            on_line(&l);
+            d.1.push(l);
+        }
     };
-    let lines = match rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.threads)
-        .build()
-    {
-        Ok(pool) => pool.install(work),
+    let threads = if opts.threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        opts.threads
+    };
+    match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+        Ok(pool) => pool.scope(|s| {
+            for _ in 0..threads.min(list.len().max(1)) {
+                s.spawn(|_| work());
+            }
+        }),
         Err(_) => work(),
-    };
+    }
     bar.finish_and_clear();
-    lines.into_iter().flatten().collect()
+    let (rest, mut lines) = done.into_inner().unwrap_or_else(|p| p.into_inner());
+    // Lines after a seed that never started (a halt) are still results: hand them out.
+    for (_, l) in rest {
+        on_line(&l);
+        lines.push(l);
+    }
+    lines
+}
+
+/// The exit code of a set of run lines: 0 when there are runs and every one passed, 1
+/// otherwise (a failed or interrupted run, or none at all).
+pub fn exit_code(lines: &[RunLine]) -> u8 {
+    if !lines.is_empty() && lines.iter().all(|l| l.passed) {
+        0
+    } else {
+        1
+    }
 }
 
 /// Wilson score interval for `k` successes of `n` at z = 1.96 (95%).
@@ -251,20 +394,60 @@ pub fn quantiles(v: &[f64]) -> Option<[f64; 5]> {
     Some([s[0], q(0.1), q(0.5), q(0.9), s[s.len() - 1]])
 }
 
-/// The report of a set of run lines (sorted by seed first).
-pub fn report(lines: &[RunLine]) -> String {
+/// A list of seeds as ranges (`3, 7..=9`), the way trilimb writes seed ranges everywhere.
+pub fn seed_list(seeds: &[u64]) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < seeds.len() {
+        let mut j = i;
+        while j + 1 < seeds.len() && seeds[j + 1] == seeds[j] + 1 {
+            j += 1;
+        }
+        parts.push(if j == i {
+            seeds[i].to_string()
+        } else {
+            format!("{}..={}", seeds[i], seeds[j])
+        });
+        i = j + 1;
+    }
+    parts.join(", ")
+}
+
+/// The report of a set of run lines (sorted by seed first). Runs that ended as
+/// `interrupted` are listed apart and left out of every figure: they say nothing about the
+/// robot.
+pub fn report(all: &[RunLine]) -> String {
     use std::fmt::Write;
+    let mut s = String::new();
+    let name = all.first().map(|l| l.scenario.as_str()).unwrap_or("-");
+    let planner = all.first().map(|l| l.planner.as_str()).unwrap_or("-");
+    let interrupted: Vec<u64> = all
+        .iter()
+        .filter(|l| l.interrupted())
+        .map(|l| l.seed)
+        .collect();
+    let lines: Vec<RunLine> = all.iter().filter(|l| !l.interrupted()).cloned().collect();
+    let lines = &lines[..];
     let n = lines.len() as u64;
     let k = lines.iter().filter(|l| l.passed).count() as u64;
     let (lo, hi) = wilson(k, n);
-    let mut s = String::new();
-    let name = lines.first().map(|l| l.scenario.as_str()).unwrap_or("-");
-    let planner = lines.first().map(|l| l.planner.as_str()).unwrap_or("-");
     let seeds = match (lines.first(), lines.last()) {
         (Some(a), Some(b)) => format!("seeds {}..={}", a.seed, b.seed),
         _ => "no runs".into(),
     };
     let _ = writeln!(s, "sweep {name} ({planner}), {n} runs, {seeds}");
+    if !interrupted.is_empty() {
+        let _ = writeln!(
+            s,
+            "  interrupted (not counted; rerun these seeds and merge): {} runs, seeds {}",
+            interrupted.len(),
+            seed_list(&interrupted)
+        );
+    }
+    if n == 0 {
+        let _ = writeln!(s, "  no completed runs: no success rate");
+        return s;
+    }
     let _ = writeln!(
         s,
         "  success {k}/{n} = {:.1}% (95% Wilson interval {:.1}%..{:.1}%)",
@@ -334,32 +517,72 @@ pub fn report(lines: &[RunLine]) -> String {
     s
 }
 
-/// Reads and merges result files (JSON lines) into seed order. Err: a file that cannot be
-/// read, a line that is not a run line (file:line named), or a seed that appears twice.
+/// Largest result file `merge` reads (bytes).
+pub const MAX_RESULT_BYTES: u64 = 1 << 30;
+
+/// Reads and merges result files (JSON lines) into seed order. A seed whose run was
+/// interrupted is replaced by a completed run of the same seed (a rerun). Err: a file that
+/// cannot be read or is not a regular file, a line that is not a run line (file:line
+/// named), lines of different sweeps (another scenario, planner or input files), a seed
+/// completed twice, or no lines at all.
 pub fn merge(files: &[PathBuf]) -> Result<Vec<RunLine>, String> {
-    let mut all = Vec::new();
+    let mut all: Vec<(RunLine, String)> = Vec::new();
     for f in files {
-        let text = std::fs::read_to_string(f).map_err(|e| format!("{}: {e}", f.display()))?;
+        let text = crate::error::read_text(f, MAX_RESULT_BYTES).map_err(|e| e.to_string())?;
         for (i, line) in text.lines().enumerate() {
             if line.trim().is_empty() {
                 continue;
             }
-            let l: RunLine = serde_json::from_str(line).map_err(|e| {
-                format!(
-                    "{}: line {}: not a sweep result line: {e}",
-                    f.display(),
-                    i + 1
-                )
-            })?;
-            all.push(l);
+            let at = format!("{}: line {}", f.display(), i + 1);
+            let l: RunLine = serde_json::from_str(line)
+                .map_err(|e| format!("{at}: not a sweep result line: {e}"))?;
+            if let Some((first, first_at)) = all.first() {
+                let same = (&l.scenario, &l.planner, &l.inputs)
+                    == (&first.scenario, &first.planner, &first.inputs);
+                if !same {
+                    return Err(format!(
+                        "{at}: a run of another sweep ({} with {}, inputs {}) than {first_at} ({} with {}, inputs {}): merge only shards of one sweep",
+                        l.scenario,
+                        l.planner,
+                        l.inputs.as_deref().unwrap_or("-"),
+                        first.scenario,
+                        first.planner,
+                        first.inputs.as_deref().unwrap_or("-"),
+                    ));
+                }
+            }
+            all.push((l, at));
         }
     }
-    all.sort_by_key(|l| l.seed);
-    if let Some(w) = all.windows(2).find(|w| w[0].seed == w[1].seed) {
+    if all.is_empty() {
         return Err(format!(
-            "seed {} appears in more than one result line",
-            w[0].seed
+            "{}: no result lines",
+            files
+                .iter()
+                .map(|f| f.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
         ));
     }
-    Ok(all)
+    // Per seed, a completed run wins over an interrupted one.
+    all.sort_by_key(|(l, _)| (l.seed, !l.interrupted()));
+    let mut out: Vec<(RunLine, String)> = Vec::with_capacity(all.len());
+    for (l, at) in all {
+        match out.last_mut() {
+            Some((prev, prev_at)) if prev.seed == l.seed => {
+                if !prev.interrupted() && !l.interrupted() {
+                    return Err(format!(
+                        "seed {} was run twice ({prev_at} and {at})",
+                        l.seed
+                    ));
+                }
+                if prev.interrupted() {
+                    *prev = l;
+                    *prev_at = at;
+                }
+            }
+            _ => out.push((l, at)),
+        }
+    }
+    Ok(out.into_iter().map(|(l, _)| l).collect())
 }

@@ -1,0 +1,172 @@
+//! `trilimb run` and `trilimb inspect`.
+
+use super::{load, stop_flag, Out, EXIT_BAD_INPUT, EXIT_FAIL, EXIT_PASS, EXIT_WRITE_ERROR};
+use crate::batch::default_log_path;
+use crate::batch::log::{check_log_path, LogSink};
+use crate::record::inspect::inspect as inspect_log;
+use crate::runner::{run_observed, NoObserver, RunObserver, RunOptions};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Options of `trilimb run`.
+pub struct RunArgs {
+    pub scenario: PathBuf,
+    pub seed: Option<u64>,
+    pub progress: bool,
+    pub out: Option<PathBuf>,
+    pub record: bool,
+    pub command_line: String,
+    /// s of wall time, loading included, before the run is stopped with the verdict
+    /// `timeout`.
+    pub max_wall: f64,
+    /// Run with this planner instead of the scenario's.
+    pub planner: Option<String>,
+}
+
+/// `[ok]` or `[FAIL]`, padded so that the names after it line up.
+pub fn mark(passed: bool) -> String {
+    format!("{:<6}", if passed { "[ok]" } else { "[FAIL]" })
+}
+
+/// `trilimb run`: returns 0 pass, 1 fail, 2 bad input, 3 the log could not be written.
+pub fn run(args: &RunArgs) -> u8 {
+    let started = Instant::now();
+    let (sc, model) = match load(&args.scenario, args.planner.as_deref()) {
+        Ok(x) => x,
+        Err(code) => return code,
+    };
+    let seed_used = args.seed.unwrap_or(sc.seed);
+    let mut out = Out::default();
+    // The watchdog covers loading too.
+    let budget = args.max_wall - started.elapsed().as_secs_f64();
+    if budget <= 0.0 {
+        out.line(&format!(
+            "FAIL (timeout) {} (seed {seed_used}): loading took {:.2} s, more than --max-wall {} s",
+            sc.name,
+            started.elapsed().as_secs_f64(),
+            args.max_wall
+        ));
+        return out.finish(EXIT_FAIL);
+    }
+    let mut sink = None;
+    if args.record {
+        let path = args
+            .out
+            .clone()
+            .unwrap_or_else(|| default_log_path(&sc.name, seed_used));
+        if let Err(e) = check_log_path(&path, &crate::batch::input_files(&sc, &model)) {
+            say!("error: bad input: {e}");
+            return EXIT_BAD_INPUT;
+        }
+        match LogSink::create(&path, args.command_line.clone(), Some(stop_flag())) {
+            Ok(s) => sink = Some(s),
+            Err(e) => {
+                say!("error: {e}");
+                return EXIT_WRITE_ERROR;
+            }
+        }
+    }
+    if args.progress {
+        say!(
+            "trilimb {}: scenario '{}' (seed {seed_used}), {} s at dt {} s, {} Hz control",
+            env!("CARGO_PKG_VERSION"),
+            sc.name,
+            sc.duration,
+            sc.sim.dt,
+            sc.sim.control_rate
+        );
+    }
+    let opts = RunOptions {
+        seed: args.seed,
+        progress: args.progress,
+        stop: Some(sink.as_ref().map_or_else(stop_flag, |s| s.stop_flag())),
+        max_wall: Some(budget),
+    };
+    let observer: &mut dyn RunObserver = match sink.as_mut() {
+        Some(s) => s,
+        None => &mut NoObserver,
+    };
+    let r = run_observed(&model, &sc, &opts, observer);
+    // A log that could not be written stopped the run: that is the outcome to report.
+    let log = sink.map(|s| s.finish());
+    if let Some(Err(e)) = &log {
+        say!(
+            "error: {e}; the run was stopped at {:.3} s and no log was kept",
+            r.metrics.sim_time
+        );
+        return EXIT_WRITE_ERROR;
+    }
+    out.line(&format!(
+        "{} {} (seed {})",
+        r.verdict.status.label(),
+        sc.name,
+        r.seed
+    ));
+    for c in &r.verdict.criteria {
+        out.line(&format!(
+            "  {} {:<24} {}  (expected {})",
+            mark(c.passed),
+            c.name,
+            c.measured,
+            c.expected
+        ));
+    }
+    for (limb, pull, shear, peel) in &r.metrics.peak_cup_loads {
+        out.line(&format!("  cup {limb} peak load while held: pull {pull:.1} N, shear {shear:.1} N, peel {peel:.2} N·m"));
+    }
+    out.line(&format!(
+        "  simulated {:.3} s in {:.2} s wall ({:.1}x real time)",
+        r.metrics.sim_time,
+        r.wall_time,
+        r.metrics.sim_time / r.wall_time.max(1e-9)
+    ));
+    // Why a run ended before its duration, when the verdict does not say it.
+    if let (Some(done), Some(hold)) = (r.metrics.task_time, sc.end_after_done) {
+        if r.metrics.sim_time < sc.duration - sc.sim.dt {
+            out.line(&format!(
+                "  ended at {:.3} s of {} s: the task was done at {done:.3} s and the scenario's end_after_done holds the end state {hold} s",
+                r.metrics.sim_time, sc.duration
+            ));
+        }
+    }
+    if let Some(Ok(path)) = &log {
+        out.line(&format!("  log: {}", path.display()));
+        out.line(&format!(
+            "  next: trilimb inspect {}   or open it in Foxglove (File > Open local file; layout foxglove/trilimb.layout.json)",
+            path.display()
+        ));
+    }
+    let code = if r.verdict.passed() {
+        EXIT_PASS
+    } else {
+        EXIT_FAIL
+    };
+    out.finish(code)
+}
+
+/// `trilimb inspect`: 0 when the file reads, 2 when it is not a readable MCAP file or a
+/// record of it is damaged (the report of what reads is printed first).
+pub fn inspect(path: &Path, json: bool) -> u8 {
+    let mut out = Out::default();
+    match inspect_log(path) {
+        Ok(rep) => {
+            if json {
+                out.line(&serde_json::to_string_pretty(&rep).unwrap_or_default());
+            } else {
+                out.print(&rep.to_string());
+            }
+            let code = match &rep.damaged {
+                Some(d) => {
+                    say!("error: {}: damaged: {d}", path.display());
+                    EXIT_BAD_INPUT
+                }
+                None => EXIT_PASS,
+            };
+            out.finish(code)
+        }
+        Err(e) => {
+            say!("error: {e}");
+            EXIT_BAD_INPUT
+        }
+    }
+}
