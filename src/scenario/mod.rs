@@ -2,7 +2,7 @@
 //! obstacle schedule and the pass/fail criteria. Parsed strictly, validated, then
 //! immutable.
 
-mod fixed;
+pub mod fixed;
 mod steps;
 
 use crate::error::{read_text, BadInput, Result};
@@ -38,6 +38,10 @@ pub mod limits {
     pub const DISTANCE: f64 = 1000.0;
     /// m: sizes of obstacles, body shifts and swings.
     pub const SIZE: f64 = 100.0;
+    /// m: the smallest obstacle radius, box side or capsule length (0.1 mm).
+    pub const MIN_SIZE: f64 = 1e-4;
+    /// The smallest [randomize] factor.
+    pub const MIN_SCALE: f64 = 1e-3;
     /// A friction coefficient.
     pub const FRICTION: f64 = 100.0;
     /// m/s, obstacle speed ([randomize] velocity).
@@ -1377,19 +1381,19 @@ impl Validator<'_> {
                         self.bad(&format!("{k}.radius"), "a sphere needs `radius`")
                     })?;
                     self.positive(&format!("{k}.radius"), r)?;
-                    self.within(&format!("{k}.radius"), r, 0.0, limits::SIZE)?;
+                    self.within(&format!("{k}.radius"), r, limits::MIN_SIZE, limits::SIZE)?;
                 }
                 ObstacleShape::Capsule => {
                     let r = o.radius.ok_or_else(|| {
                         self.bad(&format!("{k}.radius"), "a capsule needs `radius`")
                     })?;
                     self.positive(&format!("{k}.radius"), r)?;
-                    self.within(&format!("{k}.radius"), r, 0.0, limits::SIZE)?;
+                    self.within(&format!("{k}.radius"), r, limits::MIN_SIZE, limits::SIZE)?;
                     let l = o.length.ok_or_else(|| {
                         self.bad(&format!("{k}.length"), "a capsule needs `length`")
                     })?;
                     self.positive(&format!("{k}.length"), l)?;
-                    self.within(&format!("{k}.length"), l, 0.0, limits::SIZE)?;
+                    self.within(&format!("{k}.length"), l, limits::MIN_SIZE, limits::SIZE)?;
                 }
                 ObstacleShape::Box => {
                     let s = o
@@ -1397,7 +1401,12 @@ impl Validator<'_> {
                         .ok_or_else(|| self.bad(&format!("{k}.size"), "a box needs `size`"))?;
                     for (j, v) in s.iter().enumerate() {
                         self.positive(&format!("{k}.size[{j}]"), *v)?;
-                        self.within(&format!("{k}.size[{j}]"), *v, 0.0, limits::SIZE)?;
+                        self.within(
+                            &format!("{k}.size[{j}]"),
+                            *v,
+                            limits::MIN_SIZE,
+                            limits::SIZE,
+                        )?;
                     }
                 }
             }
@@ -1502,6 +1511,15 @@ impl Validator<'_> {
                     }
                     if lo.is_some_and(|lo| a < lo || (a == lo && k.ends_with("scale"))) {
                         return Err(self.bad(&key, format!("range [{a}, {b}] must be above 0")));
+                    }
+                    if k.ends_with("scale") && a < limits::MIN_SCALE {
+                        return Err(self.bad(
+                            &key,
+                            format!(
+                                "range [{a}, {b}]: a factor must be at least {}",
+                                limits::MIN_SCALE
+                            ),
+                        ));
                     }
                 }
             }
