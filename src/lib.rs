@@ -5,8 +5,8 @@
 //! from observations; [`runner`] carries commands and observations across, one tick at
 //! a time; [`verdict`] judges the run.
 
+pub mod batch;
 pub mod cli;
-pub mod compare;
 pub mod error;
 pub mod exec;
 pub mod kin;
@@ -16,7 +16,5 @@ pub mod record;
 pub mod run;
 pub mod scenario;
 pub mod sim;
-pub mod suite;
-pub mod sweep;
 pub mod verdict;
 pub mod world;
