@@ -51,11 +51,10 @@ fn the_watchdog_ends_a_long_run_with_the_verdict_timeout() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert_eq!(o.status.code(), Some(1), "{stdout}");
     assert!(stdout.starts_with("FAIL (timeout)"), "{stdout}");
-    let (msgs, err) = topics(&std::fs::read(&out).unwrap());
-    assert!(err.is_none());
-    let v: serde_json::Value =
-        serde_json::from_slice(&msgs.iter().find(|m| m.0 == "/verdict").unwrap().1).unwrap();
-    assert_eq!(v["status"], "timeout");
+    let msgs = common::decode_log(&std::fs::read(&out).unwrap());
+    let v = common::on(&msgs, "/verdict");
+    assert_eq!(v.len(), 1);
+    assert_eq!(v[0]["status"], "timeout");
     let _ = std::fs::remove_dir_all(&d);
 }
 
@@ -76,7 +75,13 @@ fn a_killed_run_leaves_a_log_readable_up_to_its_last_complete_chunk() {
     std::thread::sleep(std::time::Duration::from_secs(6));
     child.kill().unwrap();
     child.wait().unwrap();
-    let bytes = std::fs::read(&out).unwrap();
+    // A log is written under a temporary name until it is finished.
+    assert!(
+        !out.exists(),
+        "an unfinished log does not take the final name"
+    );
+    let part = trilimb::record::part_path(&out);
+    let bytes = std::fs::read(&part).unwrap();
     assert!(
         mcap::read::Summary::read(&bytes).ok().flatten().is_none(),
         "a killed run has no summary"
@@ -88,7 +93,7 @@ fn a_killed_run_leaves_a_log_readable_up_to_its_last_complete_chunk() {
     // inspect reads it too and says it is not finished.
     let o = Command::new(bin())
         .arg("inspect")
-        .arg(&out)
+        .arg(&part)
         .arg("--json")
         .output()
         .unwrap();
@@ -98,7 +103,7 @@ fn a_killed_run_leaves_a_log_readable_up_to_its_last_complete_chunk() {
 }
 
 #[test]
-fn every_bundled_scenario_records_the_same_messages_twice() {
+fn every_bundled_scenario_records_the_same_bytes_twice() {
     let d = tmp("determinism");
     let mut names: Vec<PathBuf> = std::fs::read_dir(root().join("worlds"))
         .unwrap()
@@ -112,21 +117,26 @@ fn every_bundled_scenario_records_the_same_messages_twice() {
             let d = &d;
             s.spawn(move || {
                 let stem = sc.file_stem().unwrap().to_string_lossy().to_string();
-                let logs: Vec<Vec<(String, Vec<u8>)>> = (0..2)
+                // The same command line in two folders: the files must be the same bytes
+                // (the command line is in the metadata).
+                let files: Vec<Vec<u8>> = (0..2)
                     .map(|i| {
-                        let out = d.join(format!("{stem}-{i}.mcap"));
+                        let dir = d.join(format!("{stem}-{i}"));
+                        std::fs::create_dir_all(&dir).unwrap();
                         Command::new(bin())
+                            .current_dir(&dir)
                             .args(["run", "-q"])
                             .arg(sc)
-                            .arg("--out")
-                            .arg(&out)
+                            .args(["--out", "log.mcap"])
                             .output()
                             .unwrap();
-                        topics(&std::fs::read(&out).unwrap()).0
+                        std::fs::read(dir.join("log.mcap")).unwrap()
                     })
                     .collect();
+                let logs: Vec<_> = files.iter().map(|f| topics(f).0).collect();
                 assert_eq!(logs[0].len(), logs[1].len(), "{stem}");
                 assert!(logs[0] == logs[1], "{stem}: recordings differ");
+                assert!(files[0] == files[1], "{stem}: the files differ");
             });
         }
     });

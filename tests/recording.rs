@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 mod common;
-use common::{bin, root};
+use common::{bin, on, root, Decoded};
 
 fn tmp(name: &str) -> PathBuf {
     common::tmp("rec", name)
@@ -35,18 +35,9 @@ fn run(scenario: &Path, out: &Path) -> (i32, String) {
     )
 }
 
-struct Msg {
-    topic: String,
-    schema_name: String,
-    log_time: u64,
-    publish_time: u64,
-    data: Vec<u8>,
-}
-
-/// Topic to (schema name, schema bytes).
-type Schemas = HashMap<String, (String, Vec<u8>)>;
-
-fn read(path: &Path) -> (Vec<Msg>, Schemas) {
+/// Decodes a finished log (client-style, see `common::decode_log`) and returns its
+/// messages with each topic's schema name.
+fn read(path: &Path) -> (Vec<Decoded>, BTreeMap<String, String>) {
     let bytes = std::fs::read(path).unwrap();
     let summary = mcap::read::Summary::read(&bytes)
         .unwrap()
@@ -56,50 +47,24 @@ fn read(path: &Path) -> (Vec<Msg>, Schemas) {
         !summary.chunk_indexes.is_empty(),
         "chunk indexes are written"
     );
-    let mut schemas = HashMap::new();
+    let mut schemas = BTreeMap::new();
     for ch in summary.channels.values() {
         let s = ch.schema.as_ref().expect("every channel has a schema");
-        assert_eq!(s.encoding, "jsonschema");
-        assert_eq!(ch.message_encoding, "json");
-        schemas.insert(ch.topic.clone(), (s.name.clone(), s.data.to_vec()));
+        assert_eq!(s.encoding, "protobuf");
+        assert_eq!(ch.message_encoding, "protobuf");
+        schemas.insert(ch.topic.clone(), s.name.clone());
     }
-    let mut out = Vec::new();
-    for m in mcap::MessageStream::new(&bytes).unwrap() {
-        let m = m.unwrap();
-        out.push(Msg {
-            topic: m.channel.topic.clone(),
-            schema_name: m.channel.schema.as_ref().unwrap().name.clone(),
-            log_time: m.log_time,
-            publish_time: m.publish_time,
-            data: m.data.to_vec(),
-        });
-    }
-    (out, schemas)
+    (common::decode_log(&bytes), schemas)
 }
 
-/// Every message validates against its channel's embedded schema.
-fn validate_all(msgs: &[Msg], schemas: &Schemas) {
-    let mut validators = HashMap::new();
-    for (t, (_, s)) in schemas {
-        let schema: serde_json::Value = serde_json::from_slice(s).unwrap();
-        validators.insert(t.clone(), jsonschema::validator_for(&schema).unwrap());
-    }
-    for m in msgs {
-        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
-        if let Err(e) = validators[&m.topic].validate(&v) {
-            panic!("{} ({}) message invalid: {e}\n{v}", m.topic, m.schema_name);
-        }
-    }
-}
-
-fn verdict(msgs: &[Msg]) -> serde_json::Value {
-    let v: Vec<&Msg> = msgs.iter().filter(|m| m.topic == "/verdict").collect();
+fn verdict(msgs: &[Decoded]) -> serde_json::Value {
+    let v = on(msgs, "/verdict");
     assert_eq!(v.len(), 1, "exactly one verdict");
-    serde_json::from_slice(&v[0].data).unwrap()
+    v[0].clone()
 }
 
 #[test]
-fn recording_has_the_channels_schemas_and_valid_messages() {
+fn recording_has_the_channels_schemas_and_decodable_messages() {
     let d = tmp("full");
     let out = d.join("obstacle_schedule.mcap");
     let (code, stdout) = run(&root().join("worlds/obstacle_schedule.toml"), &out);
@@ -108,35 +73,32 @@ fn recording_has_the_channels_schemas_and_valid_messages() {
         stdout.contains(&format!("log: {}", out.display())),
         "{stdout}"
     );
+    assert!(
+        !trilimb::record::part_path(&out).exists(),
+        "the temporary file is renamed when the log is finished"
+    );
     let (msgs, schemas) = read(&out);
+    // A scripted run writes no planner telemetry (those channels are checked with the GA
+    // and two-grade runs below).
     let expected: BTreeMap<&str, &str> = BTreeMap::from([
         ("/tf", "foxglove.FrameTransforms"),
         ("/scene", "foxglove.SceneUpdate"),
-        ("/robot_description", "std_msgs/String"),
+        ("/robot_description", "robotdescription.RobotDescription"),
         ("/events", "foxglove.Log"),
-        ("/joint_states", "trilimb.JointStates"),
-        ("/cups", "trilimb.Cups"),
-        ("/clearance", "trilimb.Clearance"),
+        ("/joint_states", "jointstates.JointStates"),
+        ("/cups", "cups.Cups"),
+        ("/clearance", "clearance.Clearance"),
         ("/plan", "foxglove.PosesInFrame"),
-        ("/plan/cup_path", "foxglove.PosesInFrame"),
-        ("/planner", "trilimb.PlannerProgress"),
-        ("/compliance", "trilimb.Compliance"),
-        ("/plan/objective", "trilimb.Objective"),
-        ("/verdict", "trilimb.Verdict"),
+        ("/verdict", "verdict.Verdict"),
     ]);
     let got: BTreeMap<&str, &str> = schemas
         .iter()
-        .map(|(t, (n, _))| (t.as_str(), n.as_str()))
+        .map(|(t, n)| (t.as_str(), n.as_str()))
         .collect();
     assert_eq!(got, expected);
     // One /tf per control tick: 6 s at 100 Hz.
-    assert_eq!(msgs.iter().filter(|m| m.topic == "/tf").count(), 600);
-    assert_eq!(
-        msgs.iter()
-            .filter(|m| m.topic == "/robot_description")
-            .count(),
-        1
-    );
+    assert_eq!(on(&msgs, "/tf").len(), 600);
+    assert_eq!(on(&msgs, "/robot_description").len(), 1);
     // Times: log = publish, monotonic per channel.
     let mut last: HashMap<&str, u64> = HashMap::new();
     for m in &msgs {
@@ -145,43 +107,34 @@ fn recording_has_the_channels_schemas_and_valid_messages() {
         assert!(m.log_time >= *l, "{} goes back in time", m.topic);
         *l = m.log_time;
     }
-    validate_all(&msgs, &schemas);
-    // Obstacles appear and vanish in the scene; each perception and spawn is logged.
-    let events: Vec<String> = msgs
-        .iter()
-        .filter(|m| m.topic == "/events")
-        .map(|m| {
-            serde_json::from_slice::<serde_json::Value>(&m.data).unwrap()["message"]
-                .as_str()
-                .unwrap()
-                .to_string()
-        })
-        .collect();
+    // Each obstacle appears in the scene (and gets its own /tf frame) while it is in the
+    // world, with its distance on /clearance; none is left at the end.
+    let scene_ids = |v: &serde_json::Value| -> Vec<String> {
+        v["entities"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| e["id"].as_str().unwrap().to_string())
+            .collect()
+    };
+    let scenes = on(&msgs, "/scene");
     for name in ["sphere_over", "box_side", "capsule_passing"] {
-        assert!(
-            events
-                .iter()
-                .any(|e| e == &format!("obstacle '{name}' spawned")),
-            "{events:?}"
-        );
-        assert!(
-            events
-                .iter()
-                .any(|e| e == &format!("obstacle '{name}' perceived")),
-            "{events:?}"
-        );
+        let id = format!("obstacle/{name}");
+        assert!(scenes.iter().any(|s| scene_ids(s).contains(&id)), "{id}");
+        assert!(on(&msgs, "/tf").iter().any(|t| t["transforms"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|f| f["child_frame_id"] == id)));
+        assert!(on(&msgs, "/clearance").iter().any(|c| c["obstacles"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|o| o["obstacle"] == name && o["distance"].as_f64().unwrap() > 0.0)));
     }
-    let deletions: usize = msgs
-        .iter()
-        .filter(|m| m.topic == "/scene")
-        .map(|m| {
-            serde_json::from_slice::<serde_json::Value>(&m.data).unwrap()["deletions"]
-                .as_array()
-                .unwrap()
-                .len()
-        })
-        .sum();
-    assert_eq!(deletions, 3);
+    let last_scene = scene_ids(scenes.last().unwrap());
+    assert!(!last_scene.iter().any(|i| i.starts_with("obstacle/")));
+    assert!(last_scene.contains(&"surface/floor".to_string()));
     assert_eq!(verdict(&msgs)["status"], "pass");
     let _ = std::fs::remove_dir_all(&d);
 }
@@ -287,7 +240,7 @@ fn two_recordings_of_the_same_scenario_and_seed_hold_identical_messages() {
     assert_eq!(ma.len(), mb.len());
     for (x, y) in ma.iter().zip(&mb) {
         assert_eq!((&x.topic, x.log_time), (&y.topic, y.log_time));
-        assert!(x.data == y.data, "{} at {} differs", x.topic, x.log_time);
+        assert!(x.value == y.value, "{} at {} differs", x.topic, x.log_time);
     }
     let _ = std::fs::remove_dir_all(&d);
 }
@@ -371,56 +324,45 @@ fn a_ga_run_records_its_generations_and_planned_cup_paths() {
     let (code, stdout) = run(&root().join("worlds/reach_static.toml"), &out);
     assert_eq!(code, 0, "{stdout}");
     let (msgs, schemas) = read(&out);
-    validate_all(&msgs, &schemas);
-    let gens: Vec<serde_json::Value> = msgs
-        .iter()
-        .filter(|m| m.topic == "/planner")
-        .map(|m| serde_json::from_slice(&m.data).unwrap())
-        .collect();
-    let paths = msgs.iter().filter(|m| m.topic == "/plan/cup_path").count();
+    assert_eq!(schemas["/planner"], "plannerprogress.PlannerProgress");
+    assert_eq!(schemas["/plan/cup_path"], "foxglove.PosesInFrame");
+    let gens = on(&msgs, "/planner");
+    let paths = on(&msgs, "/plan/cup_path").len();
     assert_eq!(gens.len(), 30 * paths, "30 generations per planned phase");
     assert!(gens
         .iter()
         .all(|g| g["best"].as_f64().unwrap() >= g["mean"].as_f64().unwrap()));
+    // The last planned cup path is in the scene.
+    assert!(on(&msgs, "/scene").iter().any(|s| s["entities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|e| e["id"] == "plan/cup_path")));
     let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]
-fn a_two_grade_run_records_fitness_objective_compliance_and_its_three_phases() {
+fn a_two_grade_run_records_fitness_objective_compliance_and_clearance() {
     let d = tmp("two_grade");
     let out = d.join("climb.mcap");
     let (code, stdout) = run(&root().join("worlds/climb_wall_sudden_obstacle.toml"), &out);
     assert_eq!(code, 0, "{stdout}");
     let (msgs, schemas) = read(&out);
-    validate_all(&msgs, &schemas);
-    let json = |topic: &str| -> Vec<serde_json::Value> {
-        msgs.iter()
-            .filter(|m| m.topic == topic)
-            .map(|m| serde_json::from_slice(&m.data).unwrap())
-            .collect()
-    };
+    assert_eq!(schemas["/compliance"], "compliance.Compliance");
+    assert_eq!(schemas["/plan/objective"], "objective.Objective");
     // The first grade's fitness per generation (Fig. 9): at least the paper's 100.
-    let gens = json("/planner");
+    let gens = on(&msgs, "/planner");
     assert!(gens.len() >= 100, "{} generations", gens.len());
-    assert_eq!(json("/plan/objective").len(), 1);
+    assert_eq!(on(&msgs, "/plan/objective").len(), 1);
     // The second grade logged its inputs, rules and outputs while it was on.
-    let comp = json("/compliance");
+    let comp = on(&msgs, "/compliance");
     assert!(comp.len() > 50, "{} compliance ticks", comp.len());
     assert!(comp.iter().any(|c| c["torque"][1].as_f64().unwrap() > 0.0));
     assert!(comp
         .iter()
         .any(|c| !c["fired"].as_array().unwrap().is_empty()));
-    // The three phases, in order, as events.
-    let events: Vec<String> = json("/events")
-        .iter()
-        .map(|e| e["message"].as_str().unwrap_or("").to_string())
-        .collect();
-    let at = |needle: &str| events.iter().position(|e| e.contains(needle));
-    let (p1, p2, p3) = (
-        at("phase 1 (first grade)").expect("phase 1 logged"),
-        at("phase 2 (second grade)").expect("phase 2 logged"),
-        at("phase 3 (first grade)").expect("phase 3 logged"),
-    );
-    assert!(p1 < p2 && p2 < p3, "{events:?}");
+    // The criterion travels with the clearance, so a plot can draw its line.
+    let cl = on(&msgs, "/clearance");
+    assert!(cl.iter().all(|c| c["criterion"].as_f64() == Some(0.007)));
     let _ = std::fs::remove_dir_all(&d);
 }

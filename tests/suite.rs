@@ -149,14 +149,10 @@ fn sigint_during_a_suite_finishes_the_open_logs_as_interrupted() {
             "{stdout}"
         );
         let bytes = std::fs::read(d.join(format!("logs/{n}-s1.mcap"))).unwrap();
-        let mut verdict = None;
-        for m in mcap::MessageStream::new(&bytes).unwrap() {
-            let m = m.expect("a finished, readable log");
-            if m.channel.topic == "/verdict" {
-                verdict = Some(serde_json::from_slice::<serde_json::Value>(&m.data).unwrap());
-            }
-        }
-        assert_eq!(verdict.expect("a verdict message")["status"], "interrupted");
+        let msgs = common::decode_log(&bytes);
+        let verdict = common::on(&msgs, "/verdict");
+        assert_eq!(verdict.len(), 1, "a verdict message");
+        assert_eq!(verdict[0]["status"], "interrupted");
     }
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -233,15 +233,10 @@ fn sigint_during_a_sweep_finishes_the_open_logs_and_reports_what_completed() {
     assert_eq!(logs.len(), 2, "one log per started run: {logs:?}");
     for log in &logs {
         let bytes = std::fs::read(log).unwrap();
-        let mut status = None;
-        for m in mcap::MessageStream::new(&bytes).unwrap() {
-            let m = m.expect("a finished, readable log");
-            if m.channel.topic == "/verdict" {
-                status = Some(
-                    serde_json::from_slice::<serde_json::Value>(&m.data).unwrap()["status"].clone(),
-                );
-            }
-        }
+        let msgs = common::decode_log(&bytes);
+        let status = common::on(&msgs, "/verdict")
+            .first()
+            .map(|v| v["status"].clone());
         assert_eq!(
             status,
             Some(serde_json::json!("interrupted")),

@@ -116,7 +116,7 @@ impl std::fmt::Display for PlannerKind {
 }
 
 /// One generation of a GA search, as logged on `/planner`.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, schemars::JsonSchema)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct GenerationStat {
     /// Index of the planning phase.
     pub phase: usize,

@@ -103,7 +103,10 @@ pub fn inspect(path: &Path) -> Result<InspectReport, String> {
             c.first.get_or_insert(t);
             c.last = Some(t);
             if m.channel.topic == super::topic::VERDICT {
-                verdict = serde_json::from_slice(&m.data).ok();
+                verdict = m.channel.schema.as_ref().and_then(|s| {
+                    let d = super::decode::descriptor(&s.name, &s.encoding, &s.data).ok()?;
+                    super::decode::to_json(&d, &m.data).ok()
+                });
             }
         }
     }

@@ -1,21 +1,41 @@
-//! trilimb's own message types. Their JSON schemas are generated from these types, so
-//! what is written and what the schema says cannot drift apart.
+//! trilimb's own message types, encoded as protobuf by the Foxglove SDK's
+//! `#[derive(Encode)]`: the schema (a protobuf `FileDescriptorSet`) is generated from the
+//! Rust type, so what is written and what the schema says cannot drift apart. Schema names
+//! are the SDK's `lowercasename.Name` (e.g. `jointstates.JointStates`); field numbers
+//! follow declaration order.
 
-use super::foxglove::Time;
-use crate::verdict::Verdict;
-use schemars::JsonSchema;
-use serde::{Deserialize, Serialize};
+use foxglove::messages::Timestamp;
+use foxglove::Encode;
 
-/// `std_msgs/String`: the URDF on `/robot_description`.
-#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
-pub struct StringMessage {
+/// Simulated time (s) as log time in nanoseconds (negative times are clamped to 0).
+pub fn nanos(t: f64) -> u64 {
+    (t.max(0.0) * 1e9).round() as u64
+}
+
+/// Simulated time (s) as a protobuf timestamp.
+pub fn stamp(t: f64) -> Timestamp {
+    let ns = nanos(t);
+    Timestamp::new((ns / 1_000_000_000) as u32, (ns % 1_000_000_000) as u32)
+}
+
+/// Rounds to a multiple of 2⁻²⁴ (≈ 6·10⁻⁸: 0.06 µm, 0.06 µrad, 0.06 µN). Far below what
+/// the simulation resolves (its state is f32), and the low 24+ mantissa bits of every value
+/// become zero, which zstd compresses: a full-precision f64 pose costs ~3× more on disk.
+pub fn q(x: f64) -> f64 {
+    const SCALE: f64 = (1u64 << 24) as f64;
+    (x * SCALE).round() / SCALE
+}
+
+/// The URDF, once, on `/robot_description`.
+#[derive(Debug, Clone, Encode)]
+pub struct RobotDescription {
     pub data: String,
 }
 
-/// Every joint's state at a control tick (model joint order).
-#[derive(Debug, Clone, Serialize, JsonSchema)]
+/// Every joint's state at a control tick (model joint order), on `/joint_states`.
+#[derive(Debug, Clone, Encode)]
 pub struct JointStates {
-    pub timestamp: Time,
+    pub timestamp: Timestamp,
     pub name: Vec<String>,
     /// rad
     pub position: Vec<f64>,
@@ -27,13 +47,36 @@ pub struct JointStates {
     pub torque: Vec<f64>,
 }
 
+/// A cup's state (clients show the number and the name, e.g. `3 (Attached)`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Encode)]
+pub enum CupState {
+    Free,
+    Armed,
+    Attaching,
+    Attached,
+    Lost,
+}
+
+impl From<crate::world::CupMode> for CupState {
+    fn from(m: crate::world::CupMode) -> CupState {
+        use crate::world::CupMode as M;
+        match m {
+            M::Free => CupState::Free,
+            M::Armed => CupState::Armed,
+            M::Attaching => CupState::Attaching,
+            M::Attached => CupState::Attached,
+            M::Lost => CupState::Lost,
+        }
+    }
+}
+
 /// One cup's state and load against its holding limits.
-#[derive(Debug, Clone, Serialize, JsonSchema)]
-pub struct CupMessage {
+#[derive(Debug, Clone, Encode)]
+pub struct Cup {
     pub limb: String,
-    /// free, armed, attaching, attached, lost
-    pub state: String,
-    pub surface: Option<String>,
+    pub state: CupState,
+    /// The surface it holds on or attaches to (empty: none).
+    pub surface: String,
     /// N pulling the cup off (its holding limit is `pull_limit`).
     pub pull: f64,
     /// N pressing the cup onto the surface.
@@ -50,72 +93,67 @@ pub struct CupMessage {
     pub peel_limit: f64,
 }
 
-#[derive(Debug, Clone, Serialize, JsonSchema)]
+/// Every cup at a control tick, on `/cups`.
+#[derive(Debug, Clone, Encode)]
 pub struct Cups {
-    pub timestamp: Time,
-    pub cups: Vec<CupMessage>,
+    pub timestamp: Timestamp,
+    pub cups: Vec<Cup>,
 }
 
-/// The smallest robot–obstacle distance; all null when no obstacle is present.
-#[derive(Debug, Clone, Serialize, JsonSchema)]
+/// The robot's distance to one obstacle.
+#[derive(Debug, Clone, Encode)]
+pub struct ObstacleClearance {
+    pub obstacle: String,
+    /// m, 0 when touching or inside
+    pub distance: f64,
+    /// The link nearest to it.
+    pub link: String,
+}
+
+/// Robot–obstacle clearance at a control tick, on `/clearance`: the smallest distance
+/// (absent without obstacles) and the distance to each obstacle in the world.
+#[derive(Debug, Clone, Encode)]
 pub struct Clearance {
-    pub timestamp: Time,
+    pub timestamp: Timestamp,
     /// m
     pub min_distance: Option<f64>,
     pub link: Option<String>,
     pub obstacle: Option<String>,
+    pub obstacles: Vec<ObstacleClearance>,
+    /// m, the scenario's `min_clearance` criterion (absent: not judged)
+    pub criterion: Option<f64>,
 }
 
-#[derive(Debug, Clone, Serialize, JsonSchema)]
-pub struct CriterionMessage {
-    pub name: String,
-    pub passed: bool,
-    pub measured: String,
-    pub expected: String,
+/// One generation of a GA search, on `/planner` (the paper's Fig. 9).
+#[derive(Debug, Clone, Encode)]
+pub struct PlannerProgress {
+    pub timestamp: Timestamp,
+    /// Index of the planning phase (two-grade: the first grade's inner run).
+    pub phase: u64,
+    pub generation: u64,
+    pub best: f64,
+    pub mean: f64,
+    pub worst: f64,
+    /// Crossover and mutation probability in force.
+    pub pc: f64,
+    pub pm: f64,
+    /// Variable-structure rules that acted in this generation.
+    pub rules: Vec<String>,
 }
 
-/// The verdict, once, at the end of the run.
-#[derive(Debug, Clone, Serialize, JsonSchema)]
-pub struct VerdictMessage {
-    pub timestamp: Time,
-    /// pass, fail, physics_diverged, interrupted, timeout
-    pub status: String,
-    pub passed: bool,
-    pub reason: Option<String>,
-    pub criteria: Vec<CriterionMessage>,
+#[derive(Debug, Clone, Encode)]
+pub struct FiredRule {
+    pub rule: String,
+    pub strength: f64,
 }
 
-impl VerdictMessage {
-    pub fn new(timestamp: Time, v: &Verdict) -> VerdictMessage {
-        VerdictMessage {
-            timestamp,
-            status: serde_json::to_value(v.status)
-                .ok()
-                .and_then(|s| s.as_str().map(str::to_string))
-                .unwrap_or_default(),
-            passed: v.passed(),
-            reason: v.reason.clone(),
-            criteria: v
-                .criteria
-                .iter()
-                .map(|c| CriterionMessage {
-                    name: c.name.clone(),
-                    passed: c.passed,
-                    measured: c.measured.clone(),
-                    expected: c.expected.clone(),
-                })
-                .collect(),
-        }
-    }
-}
-
-/// One tick of the second grade (Method B, virtual compliance) on `/compliance`.
-#[derive(Debug, Clone, Serialize, JsonSchema)]
-pub struct ComplianceMessage {
-    pub timestamp: Time,
+/// One tick of the second grade (Method B, virtual compliance), on `/compliance`.
+#[derive(Debug, Clone, Encode)]
+pub struct Compliance {
+    pub timestamp: Timestamp,
     /// Virtual bar torques T1 (shank), T2 (thigh), T3 (coxa), eq. 13 (1/mm)
     pub torque: [f64; 3],
-    /// Resultant repulsive forces F1-F3, eq. 14 (1/mm²)
+    /// Resultant repulsive forces F1–F3, eq. 14 (1/mm²)
     pub force: [f64; 3],
     /// Rules with a non-zero firing strength
     pub fired: Vec<FiredRule>,
@@ -125,16 +163,10 @@ pub struct ComplianceMessage {
     pub dq: [f64; 3],
 }
 
-#[derive(Debug, Clone, Serialize, JsonSchema)]
-pub struct FiredRule {
-    pub rule: String,
-    pub strength: f64,
-}
-
 /// The objective configuration the first grade of Method B found, on `/plan/objective`.
-#[derive(Debug, Clone, Serialize, JsonSchema)]
-pub struct ObjectiveMessage {
-    pub timestamp: Time,
+#[derive(Debug, Clone, Encode)]
+pub struct Objective {
+    pub timestamp: Timestamp,
     /// Body position (m) and orientation (x, y, z, w) in the world
     pub base_position: [f64; 3],
     pub base_orientation: [f64; 4],
@@ -148,4 +180,45 @@ pub struct ObjectiveMessage {
     pub distance: f64,
     pub tilt_deg: f64,
     pub balance: f64,
+}
+
+#[derive(Debug, Clone, Encode)]
+pub struct Criterion {
+    pub name: String,
+    pub passed: bool,
+    pub measured: String,
+    pub expected: String,
+}
+
+/// The verdict, once, at the end of the run, on `/verdict`.
+#[derive(Debug, Clone, Encode)]
+pub struct Verdict {
+    pub timestamp: Timestamp,
+    /// pass, fail, physics_diverged, interrupted, timeout, infeasible
+    pub status: String,
+    pub passed: bool,
+    /// Why the run stopped early (empty: it did not).
+    pub reason: String,
+    pub criteria: Vec<Criterion>,
+}
+
+impl Verdict {
+    pub fn new(timestamp: Timestamp, v: &crate::verdict::Verdict) -> Verdict {
+        Verdict {
+            timestamp,
+            status: v.status.name().to_string(),
+            passed: v.passed(),
+            reason: v.reason.clone().unwrap_or_default(),
+            criteria: v
+                .criteria
+                .iter()
+                .map(|c| Criterion {
+                    name: c.name.clone(),
+                    passed: c.passed,
+                    measured: c.measured.clone(),
+                    expected: c.expected.clone(),
+                })
+                .collect(),
+        }
+    }
 }

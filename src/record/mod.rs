@@ -1,30 +1,43 @@
-//! The MCAP sink (SPEC section 6): every run to one chunked, zstd-compressed MCAP file
-//! with summary, statistics and indexes; JSON messages with `jsonschema` schemas, Foxglove's
-//! well-known ones where one fits, our own generated from the Rust types (schemars), so a
-//! schema cannot drift from what is written.
+//! The recorder (SPEC section 6), written through the official Foxglove SDK: every run gets
+//! its own `foxglove::Context` with its channels, an MCAP writer (chunked, zstd, summary and
+//! indexes) and, with `run --live`, a WebSocket server on the same context, so the file and
+//! the live view carry the same channels. Every channel is protobuf: Foxglove's well-known
+//! types where one fits, ours derived with `#[derive(Encode)]` (see [`messages`]). Times are
+//! simulated time; log time = publish time = the message's timestamp.
 
-pub mod foxglove;
+pub mod clearance;
+pub mod decode;
 pub mod inspect;
+pub mod live;
 pub mod messages;
+pub mod scene;
 
-use crate::model::{RobotModel, ShapeKind};
+use crate::model::RobotModel;
 use crate::plan::Telemetry;
 use crate::run::{Event, EventKind, RunObserver, Snapshot, WorldInfo};
-use crate::scenario::{ObstacleShape, ObstacleSpec, Scenario};
+use crate::scenario::Scenario;
 use crate::sim::SimEvent;
-use crate::verdict::{Metrics, Status, Verdict};
-use crate::world::CupMode;
-use foxglove::*;
+use crate::verdict::{Metrics, Status};
+use foxglove::messages::{
+    log::Level, FrameTransform, FrameTransforms, Log, PosesInFrame, Quaternion, SceneUpdate,
+    Vector3,
+};
+use foxglove::{Channel, Context, McapWriteOptions, McapWriterHandle};
 use messages::*;
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use serde::Serialize;
+use nalgebra::Isometry3;
+use scene::{SceneBuilder, SceneState};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Chunk size (bytes, before compression): small enough that a killed run loses little.
 pub const CHUNK_SIZE: u64 = 256 * 1024;
+
+/// s of simulated time after which the whole scene is sent again even if nothing changed
+/// (it is always sent when something does: a cup's state, an obstacle, a new cup path).
+pub const SCENE_PERIOD: f64 = 1.0;
 
 /// Channels of a trilimb log (topic names).
 pub mod topic {
@@ -43,32 +56,65 @@ pub mod topic {
     pub const VERDICT: &str = "/verdict";
 }
 
+/// One run's channels, built on the run's own context.
 struct Channels {
-    tf: u16,
-    scene: u16,
-    robot_description: u16,
-    events: u16,
-    joint_states: u16,
-    cups: u16,
-    clearance: u16,
-    plan: u16,
-    cup_path: u16,
-    planner: u16,
-    compliance: u16,
-    objective: u16,
-    verdict: u16,
+    tf: Channel<FrameTransforms>,
+    scene: Channel<SceneUpdate>,
+    robot_description: Channel<RobotDescription>,
+    events: Channel<Log>,
+    joint_states: Channel<JointStates>,
+    cups: Channel<Cups>,
+    clearance: Channel<Clearance>,
+    plan: Channel<PosesInFrame>,
+    cup_path: Channel<PosesInFrame>,
+    planner: Channel<PlannerProgress>,
+    compliance: Channel<Compliance>,
+    objective: Channel<Objective>,
+    verdict: Channel<messages::Verdict>,
 }
 
-/// Writes one run to an MCAP file.
+impl Channels {
+    fn new(ctx: &Arc<Context>) -> Channels {
+        Channels {
+            tf: ctx.channel_builder(topic::TF).build(),
+            scene: ctx.channel_builder(topic::SCENE).build(),
+            robot_description: ctx.channel_builder(topic::ROBOT_DESCRIPTION).build(),
+            events: ctx.channel_builder(topic::EVENTS).build(),
+            joint_states: ctx.channel_builder(topic::JOINT_STATES).build(),
+            cups: ctx.channel_builder(topic::CUPS).build(),
+            clearance: ctx.channel_builder(topic::CLEARANCE).build(),
+            plan: ctx.channel_builder(topic::PLAN).build(),
+            cup_path: ctx.channel_builder(topic::CUP_PATH).build(),
+            planner: ctx.channel_builder(topic::PLANNER).build(),
+            compliance: ctx.channel_builder(topic::COMPLIANCE).build(),
+            objective: ctx.channel_builder(topic::OBJECTIVE).build(),
+            verdict: ctx.channel_builder(topic::VERDICT).build(),
+        }
+    }
+}
+
+/// The MCAP file of a run: written under `<path>.part`, renamed to `path` when finished.
+struct LogFile {
+    writer: McapWriterHandle<BufWriter<File>>,
+    part: PathBuf,
+}
+
+/// Records one run: to an MCAP file, to a live view, or both.
 pub struct Recorder {
-    writer: Option<mcap::Writer<BufWriter<File>>>,
-    path: PathBuf,
-    ch: Option<Channels>,
-    sequence: u32,
+    ctx: Arc<Context>,
+    ch: Channels,
+    file: Option<LogFile>,
+    path: Option<PathBuf>,
     /// Command line, for the metadata record.
     command_line: String,
-    cup_states: Vec<CupMode>,
-    obstacles_shown: Vec<bool>,
+    scene: Option<SceneBuilder>,
+    state: SceneState,
+    /// s of the last whole-scene message.
+    last_scene: f64,
+    shapes: Option<clearance::LinkShapes>,
+    /// m, the scenario's `min_clearance`.
+    criterion: Option<f64>,
+    live: Option<live::Live>,
     error: Option<String>,
 }
 
@@ -80,9 +126,16 @@ pub struct RecordError {
     pub message: String,
 }
 
+/// The temporary name a log is written under until it is finished.
+pub fn part_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".part");
+    path.with_file_name(name)
+}
+
 impl Recorder {
-    /// Creates the file (and its folder). Nothing is written before the input has been
-    /// validated: call this only with a loaded scenario and model.
+    /// Creates the log (and its folder) under its temporary name. Nothing is written before
+    /// the input has been validated: call this only with a loaded scenario and model.
     pub fn create(path: &Path, command_line: String) -> Result<Recorder, RecordError> {
         let err = |m: String| RecordError {
             path: path.to_path_buf(),
@@ -91,28 +144,67 @@ impl Recorder {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| err(e.to_string()))?;
         }
-        let file = File::create(path).map_err(|e| err(e.to_string()))?;
-        let writer = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
+        let part = part_path(path);
+        let file = File::create(&part).map_err(|e| err(e.to_string()))?;
+        let ctx = Context::new();
+        let options = McapWriteOptions::new()
+            .compression(Some(foxglove::McapCompression::Zstd))
             .chunk_size(Some(CHUNK_SIZE))
-            .profile("")
-            .library(format!("trilimb {}", env!("CARGO_PKG_VERSION")))
+            .profile("");
+        let writer = ctx
+            .mcap_writer_with_options(options)
             .create(BufWriter::new(file))
             .map_err(|e| err(e.to_string()))?;
-        Ok(Recorder {
-            writer: Some(writer),
-            path: path.to_path_buf(),
-            ch: None,
-            sequence: 0,
-            command_line,
-            cup_states: Vec::new(),
-            obstacles_shown: Vec::new(),
-            error: None,
-        })
+        let mut r = Recorder::on(ctx, command_line);
+        r.file = Some(LogFile { writer, part });
+        r.path = Some(path.to_path_buf());
+        Ok(r)
     }
 
+    /// A recorder without a file (for a live view alone).
+    pub fn without_file(command_line: String) -> Recorder {
+        Recorder::on(Context::new(), command_line)
+    }
+
+    fn on(ctx: Arc<Context>, command_line: String) -> Recorder {
+        Recorder {
+            ch: Channels::new(&ctx),
+            ctx,
+            file: None,
+            path: None,
+            command_line,
+            scene: None,
+            state: SceneState {
+                cups: Vec::new(),
+                present: Vec::new(),
+                cup_path: Vec::new(),
+            },
+            last_scene: f64::NEG_INFINITY,
+            shapes: None,
+            criterion: None,
+            live: None,
+            error: None,
+        }
+    }
+
+    /// Serves the run live over the Foxglove WebSocket protocol (see [`live`]). Returns the
+    /// port it listens on.
+    pub fn serve_live(&mut self, opts: &live::LiveOptions) -> Result<u16, String> {
+        let l = live::Live::start(&self.ctx, opts)?;
+        let port = l.port();
+        self.live = Some(l);
+        Ok(port)
+    }
+
+    /// Where the operator's obstacles arrive (live view only): hand it to
+    /// [`crate::run::RunOptions::operator`].
+    pub fn operator_inbox(&self) -> Option<crate::run::OperatorInbox> {
+        self.live.as_ref().map(|l| l.inbox())
+    }
+
+    /// The finished log's path (None: no file).
     pub fn path(&self) -> &Path {
-        &self.path
+        self.path.as_deref().unwrap_or(Path::new(""))
     }
 
     /// The first error met while writing, if any.
@@ -126,122 +218,202 @@ impl Recorder {
         }
     }
 
-    fn setup(&mut self) -> Result<Channels, mcap::McapError> {
-        let w = self.writer.as_mut().expect("open");
-        let none = BTreeMap::new();
-        let mut channel =
-            |topic: &str, schema_name: &str, schema: &[u8]| -> Result<u16, mcap::McapError> {
-                let s = w.add_schema(schema_name, "jsonschema", schema)?;
-                w.add_channel(s, topic, "json", &none)
-            };
-        Ok(Channels {
-            tf: channel(
-                topic::TF,
-                "foxglove.FrameTransforms",
-                FRAME_TRANSFORMS_SCHEMA.as_bytes(),
-            )?,
-            scene: channel(
-                topic::SCENE,
-                "foxglove.SceneUpdate",
-                SCENE_UPDATE_SCHEMA.as_bytes(),
-            )?,
-            robot_description: channel(
-                topic::ROBOT_DESCRIPTION,
-                "std_msgs/String",
-                &schema_of::<StringMessage>(),
-            )?,
-            events: channel(topic::EVENTS, "foxglove.Log", LOG_SCHEMA.as_bytes())?,
-            joint_states: channel(
-                topic::JOINT_STATES,
-                "trilimb.JointStates",
-                &schema_of::<JointStates>(),
-            )?,
-            cups: channel(topic::CUPS, "trilimb.Cups", &schema_of::<Cups>())?,
-            clearance: channel(
-                topic::CLEARANCE,
-                "trilimb.Clearance",
-                &schema_of::<Clearance>(),
-            )?,
-            plan: channel(
-                topic::PLAN,
-                "foxglove.PosesInFrame",
-                POSES_IN_FRAME_SCHEMA.as_bytes(),
-            )?,
-            cup_path: channel(
-                topic::CUP_PATH,
-                "foxglove.PosesInFrame",
-                POSES_IN_FRAME_SCHEMA.as_bytes(),
-            )?,
-            planner: channel(
-                topic::PLANNER,
-                "trilimb.PlannerProgress",
-                &schema_of::<crate::plan::GenerationStat>(),
-            )?,
-            compliance: channel(
-                topic::COMPLIANCE,
-                "trilimb.Compliance",
-                &schema_of::<ComplianceMessage>(),
-            )?,
-            objective: channel(
-                topic::OBJECTIVE,
-                "trilimb.Objective",
-                &schema_of::<ObjectiveMessage>(),
-            )?,
-            verdict: channel(
-                topic::VERDICT,
-                "trilimb.Verdict",
-                &schema_of::<VerdictMessage>(),
-            )?,
-        })
-    }
-
-    fn write<T: Serialize>(&mut self, channel: u16, time: f64, msg: &T) {
-        let Some(w) = self.writer.as_mut() else {
-            return;
-        };
-        let data = match serde_json::to_vec(msg) {
-            Ok(d) => d,
-            Err(e) => return self.fail(e),
-        };
-        let ns = Time::nanos(time);
-        let header = mcap::records::MessageHeader {
-            channel_id: channel,
-            sequence: self.sequence,
-            log_time: ns,
-            publish_time: ns,
-        };
-        self.sequence = self.sequence.wrapping_add(1);
-        if let Err(e) = w.write_to_known_channel(&header, &data) {
-            self.fail(e);
-        }
-    }
-
-    fn channels(&self) -> Option<&Channels> {
-        self.ch.as_ref()
-    }
-
-    /// Finishes the file (summary, indexes); also done on drop.
+    /// Finishes the file (summary, indexes) and gives it its name; stops a live view. Also
+    /// done on drop.
     pub fn close(&mut self) -> Result<(), RecordError> {
-        if let Some(mut w) = self.writer.take() {
-            if let Err(e) = w.finish() {
-                self.fail(e);
-            }
-            match w.into_inner().into_inner() {
-                Ok(f) => {
-                    if let Err(e) = f.sync_all() {
-                        self.fail(e);
+        if let Some(l) = self.live.take() {
+            l.stop();
+        }
+        if let Some(f) = self.file.take() {
+            match f.writer.close() {
+                Ok(w) => match w.into_inner() {
+                    Ok(file) => {
+                        if let Err(e) = file.sync_all() {
+                            self.fail(e);
+                        }
                     }
+                    Err(e) => self.fail(e.error()),
+                },
+                Err(e) => self.fail(e),
+            }
+            if let Some(path) = &self.path {
+                if let Err(e) = std::fs::rename(&f.part, path) {
+                    self.fail(e);
                 }
-                Err(e) => self.fail(e.error()),
             }
         }
         match &self.error {
             Some(m) => Err(RecordError {
-                path: self.path.clone(),
+                path: self.path.clone().unwrap_or_default(),
                 message: m.clone(),
             }),
             None => Ok(()),
         }
+    }
+
+    fn write_scene(&mut self, model: &RobotModel, tick: &Snapshot) {
+        self.last_scene = tick.time;
+        if let Some(b) = &self.scene {
+            if self.ch.scene.has_sinks() {
+                let msg = b.build(model, tick.time, &self.state, tick.obstacles);
+                self.ch.scene.log_with_time(&msg, nanos(tick.time));
+            }
+        }
+    }
+
+    fn transforms(&self, model: &RobotModel, tick: &Snapshot) -> Option<FrameTransforms> {
+        let poses = tick.link_poses;
+        let finite = |p: &Isometry3<f64>| {
+            p.translation.vector.iter().all(|x| x.is_finite())
+                && p.rotation.coords.iter().all(|x| x.is_finite())
+        };
+        if !poses.iter().all(finite) {
+            return None;
+        }
+        let ts = stamp(tick.time);
+        let tf = |parent: &str, child: &str, p: &Isometry3<f64>| {
+            let t = p.translation.vector;
+            let r = p.rotation.quaternion();
+            FrameTransform {
+                timestamp: Some(ts),
+                parent_frame_id: parent.into(),
+                child_frame_id: child.into(),
+                translation: Some(Vector3 {
+                    x: q(t.x),
+                    y: q(t.y),
+                    z: q(t.z),
+                }),
+                rotation: Some(Quaternion {
+                    x: q(r.i),
+                    y: q(r.j),
+                    z: q(r.k),
+                    w: q(r.w),
+                }),
+            }
+        };
+        let mut transforms = Vec::with_capacity(model.joints.len() + 1 + tick.obstacles.len());
+        transforms.push(tf(
+            "world",
+            &model.links[model.root].name,
+            &poses[model.root],
+        ));
+        for j in &model.joints {
+            let rel = poses[j.parent].inverse() * poses[j.child];
+            transforms.push(tf(
+                &model.links[j.parent].name,
+                &model.links[j.child].name,
+                &rel,
+            ));
+        }
+        for o in tick.obstacles.iter().filter(|o| o.present) {
+            if finite(&o.pose) {
+                transforms.push(tf("world", &scene::obstacle_frame(&o.spec.name), &o.pose));
+            }
+        }
+        Some(FrameTransforms { transforms })
+    }
+
+    fn log_telemetry(&mut self, model: &RobotModel, tick: &Snapshot) {
+        let t = tick.time;
+        let (ns, ts) = (nanos(t), stamp(t));
+        for item in &tick.output.report.telemetry {
+            match item {
+                Telemetry::CupPath(path) => {
+                    self.state.cup_path = path.clone();
+                    let poses = path
+                        .iter()
+                        .map(|p| scene::pose(&Isometry3::translation(p.x, p.y, p.z)))
+                        .collect();
+                    let msg = PosesInFrame {
+                        timestamp: Some(ts),
+                        frame_id: "world".into(),
+                        poses,
+                    };
+                    self.ch.cup_path.log_with_time(&msg, ns);
+                }
+                Telemetry::Generation(g) => self.ch.planner.log_with_time(
+                    &PlannerProgress {
+                        timestamp: ts,
+                        phase: g.phase as u64,
+                        generation: g.generation as u64,
+                        best: g.best,
+                        mean: g.mean,
+                        worst: g.worst,
+                        pc: g.pc,
+                        pm: g.pm,
+                        rules: g.rules.clone(),
+                    },
+                    ns,
+                ),
+                Telemetry::Compliance(c) => self.ch.compliance.log_with_time(
+                    &Compliance {
+                        timestamp: ts,
+                        torque: c.torque,
+                        force: c.force,
+                        fired: c
+                            .fired
+                            .iter()
+                            .map(|(rule, strength)| FiredRule {
+                                rule: rule.clone(),
+                                strength: *strength,
+                            })
+                            .collect(),
+                        dtheta: c.dtheta,
+                        dq: c.dq,
+                    },
+                    ns,
+                ),
+                Telemetry::Objective(o) => {
+                    let r = o.base.rotation.quaternion();
+                    let v = o.base.translation.vector;
+                    self.ch.objective.log_with_time(
+                        &Objective {
+                            timestamp: ts,
+                            base_position: [v.x, v.y, v.z],
+                            base_orientation: [r.i, r.j, r.k, r.w],
+                            name: model.joints.iter().map(|j| j.name.clone()).collect(),
+                            position: o.q.clone(),
+                            fitness: o.fitness,
+                            collision: o.collision,
+                            distance: o.distance,
+                            tilt_deg: o.tilt.to_degrees(),
+                            balance: o.balance,
+                        },
+                        ns,
+                    );
+                }
+            }
+        }
+    }
+
+    fn log_clearance(&mut self, model: &RobotModel, tick: &Snapshot) {
+        if !self.ch.clearance.has_sinks() {
+            return;
+        }
+        let mut obstacles = Vec::new();
+        if let Some(shapes) = &self.shapes {
+            for o in tick.obstacles.iter().filter(|o| o.present) {
+                let (d, link) = shapes.distance(tick.link_poses, o);
+                if d.is_finite() {
+                    obstacles.push(ObstacleClearance {
+                        obstacle: o.spec.name.clone(),
+                        distance: q(d),
+                        link: model.links[link].name.clone(),
+                    });
+                }
+            }
+        }
+        let nearest = tick.clearance.filter(|c| c.distance.is_finite());
+        let msg = Clearance {
+            timestamp: stamp(tick.time),
+            min_distance: nearest.map(|c| q(c.distance)),
+            link: nearest.map(|c| model.links[c.link].name.clone()),
+            obstacle: nearest
+                .and_then(|c| tick.obstacles.get(c.obstacle).map(|o| o.spec.name.clone())),
+            obstacles,
+            criterion: self.criterion,
+        };
+        self.ch.clearance.log_with_time(&msg, nanos(tick.time));
     }
 }
 
@@ -251,155 +423,19 @@ impl Drop for Recorder {
     }
 }
 
-fn schema_of<T: schemars::JsonSchema>() -> Vec<u8> {
-    serde_json::to_vec(&schemars::schema_for!(T)).expect("a schema serialises")
-}
-
-/// Colours of the scene.
-mod colour {
-    use super::Color;
-    use crate::world::CupMode;
-    pub const FLOOR: Color = Color {
-        r: 0.55,
-        g: 0.57,
-        b: 0.6,
-        a: 1.0,
-    };
-    pub const WALL: Color = Color {
-        r: 0.45,
-        g: 0.47,
-        b: 0.52,
-        a: 0.6,
-    };
-    pub const ROBOT: Color = Color {
-        r: 0.85,
-        g: 0.55,
-        b: 0.15,
-        a: 1.0,
-    };
-    pub const BODY: Color = Color {
-        r: 0.25,
-        g: 0.35,
-        b: 0.55,
-        a: 1.0,
-    };
-    pub const OBSTACLE: Color = Color {
-        r: 0.8,
-        g: 0.1,
-        b: 0.6,
-        a: 0.8,
-    };
-    pub fn cup(state: CupMode) -> Color {
-        match state {
-            CupMode::Attached => Color {
-                r: 0.1,
-                g: 0.75,
-                b: 0.2,
-                a: 1.0,
-            },
-            CupMode::Armed | CupMode::Attaching => Color {
-                r: 0.95,
-                g: 0.8,
-                b: 0.1,
-                a: 1.0,
-            },
-            CupMode::Lost => Color {
-                r: 0.9,
-                g: 0.1,
-                b: 0.1,
-                a: 1.0,
-            },
-            _ => Color {
-                r: 0.6,
-                g: 0.6,
-                b: 0.6,
-                a: 1.0,
-            },
-        }
-    }
-}
-
-fn v3(x: f64, y: f64, z: f64) -> foxglove::Vector3 {
-    foxglove::Vector3 { x, y, z }
-}
-
-/// Adds the primitives of a model shape (in its link frame) to an entity.
-fn add_shape(e: &mut SceneEntity, kind: &ShapeKind, origin: &Isometry3<f64>, color: Color) {
-    match kind {
-        ShapeKind::Box { half } => e.cubes.push(CubePrimitive {
-            pose: origin.into(),
-            size: v3(2.0 * half.x, 2.0 * half.y, 2.0 * half.z),
-            color,
-        }),
-        ShapeKind::Sphere { radius } => e.spheres.push(CubePrimitive {
-            pose: origin.into(),
-            size: v3(2.0 * radius, 2.0 * radius, 2.0 * radius),
-            color,
-        }),
-        ShapeKind::Cylinder { radius, length } => e.cylinders.push(CylinderPrimitive {
-            pose: origin.into(),
-            size: v3(2.0 * radius, 2.0 * radius, *length),
-            bottom_scale: 1.0,
-            top_scale: 1.0,
-            color,
-        }),
-        ShapeKind::Capsule { radius, length } => {
-            e.cylinders.push(CylinderPrimitive {
-                pose: origin.into(),
-                size: v3(2.0 * radius, 2.0 * radius, *length),
-                bottom_scale: 1.0,
-                top_scale: 1.0,
-                color,
-            });
-            for s in [-0.5, 0.5] {
-                let end = origin * Isometry3::translation(0.0, 0.0, s * length);
-                e.spheres.push(CubePrimitive {
-                    pose: (&end).into(),
-                    size: v3(2.0 * radius, 2.0 * radius, 2.0 * radius),
-                    color,
-                });
-            }
-        }
-    }
-}
-
-fn link_entity(model: &RobotModel, link: usize, t: Time, color: Color) -> SceneEntity {
-    let l = &model.links[link];
-    let mut e = SceneEntity::new(t, &l.name, &format!("link/{}", l.name), true);
-    for s in &l.collision {
-        add_shape(&mut e, &s.kind, &s.origin, color);
-    }
-    e
-}
-
-fn obstacle_entity(s: &ObstacleSpec, pose: &Isometry3<f64>, t: f64) -> SceneEntity {
-    let mut e = SceneEntity::new(
-        Time::from_secs(t),
-        "world",
-        &format!("obstacle/{}", s.name),
-        false,
-    );
-    let kind = match s.shape {
-        ObstacleShape::Sphere => ShapeKind::Sphere {
-            radius: s.radius.unwrap_or(0.0),
-        },
-        ObstacleShape::Capsule => ShapeKind::Capsule {
-            radius: s.radius.unwrap_or(0.0),
-            length: s.length.unwrap_or(0.0),
-        },
-        ObstacleShape::Box => {
-            let z = s.size.unwrap_or([0.0; 3]);
-            ShapeKind::Box {
-                half: Vector3::new(z[0] / 2.0, z[1] / 2.0, z[2] / 2.0),
-            }
-        }
-    };
-    add_shape(&mut e, &kind, pose, colour::OBSTACLE);
-    e
-}
-
 fn finite(v: &[f64]) -> bool {
     v.iter().all(|x| x.is_finite())
+}
+
+fn log(t: f64, level: Level, message: String) -> Log {
+    Log {
+        timestamp: Some(stamp(t)),
+        level: level as i32,
+        message,
+        name: "trilimb".into(),
+        file: String::new(),
+        line: 0,
+    }
 }
 
 impl RunObserver for Recorder {
@@ -411,27 +447,20 @@ impl RunObserver for Recorder {
         first: &Snapshot,
         seed: u64,
     ) {
-        match self.setup() {
-            Ok(c) => self.ch = Some(c),
-            Err(e) => return self.fail(e),
-        }
-        let meta = mcap::records::Metadata {
-            name: "trilimb".into(),
-            metadata: BTreeMap::from([
-                ("scenario".to_string(), sc.name.clone()),
-                ("scenario_file".to_string(), sc.path.display().to_string()),
-                ("seed".to_string(), seed.to_string()),
-                (
-                    "trilimb_version".to_string(),
-                    env!("CARGO_PKG_VERSION").to_string(),
-                ),
-                ("command_line".to_string(), self.command_line.clone()),
-                (
-                    "articulation".to_string(),
-                    format!("{:?}", sc.sim.articulation).to_lowercase(),
-                ),
-            ]),
-        };
+        let meta = BTreeMap::from([
+            ("scenario".to_string(), sc.name.clone()),
+            ("scenario_file".to_string(), sc.path.display().to_string()),
+            ("seed".to_string(), seed.to_string()),
+            (
+                "trilimb_version".to_string(),
+                env!("CARGO_PKG_VERSION").to_string(),
+            ),
+            ("command_line".to_string(), self.command_line.clone()),
+            (
+                "articulation".to_string(),
+                format!("{:?}", sc.sim.articulation).to_lowercase(),
+            ),
+        ]);
         let file_name = |p: &Path| {
             p.file_name()
                 .map(|f| f.to_string_lossy().to_string())
@@ -450,11 +479,11 @@ impl RunObserver for Recorder {
                 model.sidecar_text.as_bytes(),
             ),
         ];
-        if let Some(w) = self.writer.as_mut() {
-            let mut r = w.write_metadata(&meta);
+        if let Some(f) = &self.file {
+            let mut r = f.writer.write_metadata("trilimb", meta);
             for (name, media, data) in attachments {
                 if r.is_ok() {
-                    r = w.attach(&mcap::Attachment {
+                    r = f.writer.attach(&foxglove::McapAttachment {
                         log_time: 0,
                         create_time: 0,
                         name,
@@ -467,323 +496,153 @@ impl RunObserver for Recorder {
                 self.fail(e);
             }
         }
-        let Some(ch) = self.channels().map(|c| (c.robot_description, c.scene)) else {
-            return;
-        };
-        self.write(
-            ch.0,
-            0.0,
-            &StringMessage {
+        self.ch.robot_description.log_with_time(
+            &RobotDescription {
                 data: model.urdf_text.clone(),
             },
+            nanos(first.time),
         );
-        // The static scene: floor, wall, every robot link's collision shapes.
-        let t0 = Time::from_secs(0.0);
-        let mut entities = Vec::new();
-        for s in &world.surfaces {
-            let mut e = SceneEntity::new(t0, "world", &format!("surface/{}", s.name), false);
-            let (pose, size, col) = if s.name == "floor" {
-                (
-                    Isometry3::translation(0.0, 0.0, -0.005),
-                    v3(2.0 * s.half_extent[0], 2.0 * s.half_extent[1], 0.01),
-                    colour::FLOOR,
-                )
-            } else {
-                (
-                    Isometry3::from_parts(
-                        Translation3::from(s.center - s.normal * 0.005),
-                        UnitQuaternion::identity(),
-                    ),
-                    v3(0.01, 2.0 * s.half_extent[0], 2.0 * s.half_extent[1]),
-                    colour::WALL,
-                )
-            };
-            e.cubes.push(CubePrimitive {
-                pose: (&pose).into(),
-                size,
-                color: col,
-            });
-            entities.push(e);
-        }
-        self.cup_states = first.cups.iter().map(|c| c.mode).collect();
-        for li in 0..model.links.len() {
-            if model.links[li].collision.is_empty() {
-                continue;
-            }
-            let color = match model.limbs.iter().position(|l| l.cup_link == li) {
-                Some(limb) => colour::cup(self.cup_states[limb]),
-                None if li == model.root => colour::BODY,
-                None => colour::ROBOT,
-            };
-            entities.push(link_entity(model, li, t0, color));
-        }
-        self.write(
-            ch.1,
-            0.0,
-            &SceneUpdate {
-                deletions: Vec::new(),
-                entities,
-            },
-        );
-        self.obstacles_shown = vec![false; world.obstacles.len()];
+        self.scene = Some(SceneBuilder::new(&world.surfaces));
+        self.shapes = Some(clearance::LinkShapes::new(model));
+        self.criterion = sc.criteria.min_clearance;
+        self.state.cups = first.cups.iter().map(|c| c.mode).collect();
+        self.state.present = first
+            .obstacles
+            .iter()
+            .filter(|o| o.present)
+            .map(|o| o.index)
+            .collect();
+        self.write_scene(model, first);
     }
 
     fn tick(&mut self, model: &RobotModel, tick: &Snapshot) {
-        let Some(ch) = self
-            .channels()
-            .map(|c| (c.tf, c.joint_states, c.cups, c.clearance, c.scene, c.plan))
-        else {
-            return;
-        };
         let t = tick.time;
-        let ts = Time::from_secs(t);
-        let poses = tick.link_poses;
-        let ok = poses.iter().all(|p| {
-            finite(p.translation.vector.as_slice()) && finite(p.rotation.coords.as_slice())
-        });
-        if ok {
-            let mut transforms = Vec::with_capacity(model.joints.len() + 1);
-            transforms.push(FrameTransform::new(
-                ts,
-                "world",
-                &model.links[model.root].name,
-                &poses[model.root],
-            ));
-            for j in &model.joints {
-                let rel = poses[j.parent].inverse() * poses[j.child];
-                transforms.push(FrameTransform::new(
-                    ts,
-                    &model.links[j.parent].name,
-                    &model.links[j.child].name,
-                    &rel,
-                ));
+        let (ns, ts) = (nanos(t), stamp(t));
+        if let Some(l) = self.live.as_mut() {
+            l.tick(model, tick);
+        }
+        if self.ch.tf.has_sinks() {
+            if let Some(tf) = self.transforms(model, tick) {
+                self.ch.tf.log_with_time(&tf, ns);
             }
-            self.write(ch.0, t, &FrameTransforms { transforms });
         }
-        let readings = tick.joints;
-        let js = JointStates {
-            timestamp: ts,
-            name: model.joints.iter().map(|j| j.name.clone()).collect(),
-            position: readings.iter().map(|r| q7(r.q)).collect(),
-            velocity: readings.iter().map(|r| q7(r.qd)).collect(),
-            target: tick.setpoints.iter().map(|s| q7(*s)).collect(),
-            torque: readings.iter().map(|r| q7(r.torque)).collect(),
-        };
-        if finite(&js.position) && finite(&js.velocity) && finite(&js.torque) {
-            self.write(ch.1, t, &js);
+        if self.ch.joint_states.has_sinks() {
+            let r = tick.joints;
+            let js = JointStates {
+                timestamp: ts,
+                name: model.joints.iter().map(|j| j.name.clone()).collect(),
+                position: r.iter().map(|r| q(r.q)).collect(),
+                velocity: r.iter().map(|r| q(r.qd)).collect(),
+                target: tick.setpoints.iter().map(|s| q(*s)).collect(),
+                torque: r.iter().map(|r| q(r.torque)).collect(),
+            };
+            if finite(&js.position) && finite(&js.velocity) && finite(&js.torque) {
+                self.ch.joint_states.log_with_time(&js, ns);
+            }
         }
-        let p = model.cup;
-        let cups = Cups {
-            timestamp: ts,
-            cups: tick
+        if self.ch.cups.has_sinks() {
+            let p = model.cup;
+            let cups = Cups {
+                timestamp: ts,
+                cups: tick
+                    .cups
+                    .iter()
+                    .map(|c| Cup {
+                        limb: c.limb.clone(),
+                        state: c.mode.into(),
+                        surface: c.surface.clone().unwrap_or_default(),
+                        pull: q(c.load.pull),
+                        press: q(c.load.press),
+                        shear: q(c.load.shear),
+                        peel: q(c.load.peel),
+                        pull_limit: p.pull_off,
+                        shear_limit: p.shear,
+                        peel_limit: p.peel,
+                    })
+                    .collect(),
+            };
+            if cups
                 .cups
                 .iter()
-                .map(|c| CupMessage {
-                    limb: c.limb.clone(),
-                    state: c.mode.name().to_string(),
-                    surface: c.surface.clone(),
-                    pull: q7(c.load.pull),
-                    press: q7(c.load.press),
-                    shear: q7(c.load.shear),
-                    peel: q7(c.load.peel),
-                    pull_limit: p.pull_off,
-                    shear_limit: p.shear,
-                    peel_limit: p.peel,
-                })
-                .collect(),
-        };
-        if cups
-            .cups
-            .iter()
-            .all(|c| finite(&[c.pull, c.press, c.shear, c.peel]))
-        {
-            self.write(ch.2, t, &cups);
-        }
-        let clearance = match tick.clearance {
-            Some(c) => Clearance {
-                timestamp: ts,
-                min_distance: Some(q7(c.distance)),
-                link: Some(model.links[c.link].name.clone()),
-                obstacle: tick.obstacles.get(c.obstacle).map(|o| o.spec.name.clone()),
-            },
-            None => Clearance {
-                timestamp: ts,
-                min_distance: None,
-                link: None,
-                obstacle: None,
-            },
-        };
-        if clearance.min_distance.is_none_or(f64::is_finite) {
-            self.write(ch.3, t, &clearance);
-        }
-        // Scene changes: cup colours, obstacles appearing, moving and vanishing.
-        let mut update = SceneUpdate {
-            deletions: Vec::new(),
-            entities: Vec::new(),
-        };
-        for (li, c) in tick.cups.iter().enumerate() {
-            let state = c.mode;
-            if self.cup_states.get(li) != Some(&state) {
-                self.cup_states[li] = state;
-                update.entities.push(link_entity(
-                    model,
-                    model.limbs[li].cup_link,
-                    ts,
-                    colour::cup(state),
-                ));
+                .all(|c| finite(&[c.pull, c.press, c.shear, c.peel]))
+            {
+                self.ch.cups.log_with_time(&cups, ns);
             }
         }
-        for o in tick.obstacles {
-            let oi = o.index;
-            if self.obstacles_shown.len() <= oi {
-                self.obstacles_shown.resize(oi + 1, false);
-            }
-            let spec = &o.spec;
-            let present = o.present;
-            let moving = !spec.path.is_empty();
-            if present && (!self.obstacles_shown[oi] || moving) {
-                update.entities.push(obstacle_entity(spec, &o.pose, t));
-            } else if !present && self.obstacles_shown[oi] {
-                update.deletions.push(SceneEntityDeletion {
-                    timestamp: ts,
-                    kind: 0,
-                    id: format!("obstacle/{}", spec.name),
-                });
-            }
-            self.obstacles_shown[oi] = present;
-        }
-        if !update.entities.is_empty() || !update.deletions.is_empty() {
-            self.write(ch.4, t, &update);
-        }
+        self.log_clearance(model, tick);
         if let Some(pb) = &tick.output.planned_base {
-            self.write(
-                ch.5,
-                t,
+            self.ch.plan.log_with_time(
                 &PosesInFrame {
-                    timestamp: ts,
+                    timestamp: Some(ts),
                     frame_id: "world".into(),
-                    poses: vec![pb.into()],
+                    poses: vec![scene::pose(pb)],
                 },
+                ns,
             );
         }
-        let Some((cup_path_ch, planner_ch, comp_ch, obj_ch)) = self
-            .channels()
-            .map(|c| (c.cup_path, c.planner, c.compliance, c.objective))
-        else {
-            return;
-        };
-        for item in &tick.output.report.telemetry {
-            match item {
-                Telemetry::CupPath(path) => {
-                    let poses = path
-                        .iter()
-                        .map(|p| {
-                            (&Isometry3::from_parts(
-                                Translation3::from(*p),
-                                UnitQuaternion::identity(),
-                            ))
-                                .into()
-                        })
-                        .collect();
-                    self.write(
-                        cup_path_ch,
-                        t,
-                        &PosesInFrame {
-                            timestamp: ts,
-                            frame_id: "world".into(),
-                            poses,
-                        },
-                    );
-                }
-                Telemetry::Generation(g) => self.write(planner_ch, t, g),
-                Telemetry::Compliance(c) => {
-                    let r = |x: f64| (x * 1e9).round() / 1e9;
-                    self.write(
-                        comp_ch,
-                        t,
-                        &ComplianceMessage {
-                            timestamp: ts,
-                            torque: c.torque.map(r),
-                            force: c.force.map(r),
-                            fired: c
-                                .fired
-                                .iter()
-                                .map(|(rule, strength)| FiredRule {
-                                    rule: rule.clone(),
-                                    strength: r(*strength),
-                                })
-                                .collect(),
-                            dtheta: c.dtheta.map(r),
-                            dq: c.dq.map(r),
-                        },
-                    );
-                }
-                Telemetry::Objective(o) => {
-                    let q = o.base.rotation.quaternion();
-                    let v = o.base.translation.vector;
-                    self.write(
-                        obj_ch,
-                        t,
-                        &ObjectiveMessage {
-                            timestamp: ts,
-                            base_position: [v.x, v.y, v.z],
-                            base_orientation: [q.i, q.j, q.k, q.w],
-                            name: model.joints.iter().map(|j| j.name.clone()).collect(),
-                            position: o.q.clone(),
-                            fitness: o.fitness,
-                            collision: o.collision,
-                            distance: o.distance,
-                            tilt_deg: o.tilt.to_degrees(),
-                            balance: o.balance,
-                        },
-                    );
-                }
-            }
+        self.log_telemetry(model, tick);
+        // The whole scene, whenever it changed and every SCENE_PERIOD.
+        let cups: Vec<_> = tick.cups.iter().map(|c| c.mode).collect();
+        let present: Vec<usize> = tick
+            .obstacles
+            .iter()
+            .filter(|o| o.present)
+            .map(|o| o.index)
+            .collect();
+        let changed = cups != self.state.cups
+            || present != self.state.present
+            || tick
+                .output
+                .report
+                .telemetry
+                .iter()
+                .any(|x| matches!(x, Telemetry::CupPath(_)));
+        self.state.cups = cups;
+        self.state.present = present;
+        if changed || t - self.last_scene >= SCENE_PERIOD - 1e-9 {
+            self.write_scene(model, tick);
         }
     }
 
     fn event(&mut self, e: &Event) {
-        let Some(ch) = self.channels().map(|c| c.events) else {
-            return;
-        };
         let level = match &e.kind {
             EventKind::Sim(SimEvent::CupLost { .. } | SimEvent::WormStalled { .. }) => {
-                level::WARNING
+                Level::Warning
             }
-            EventKind::Sim(SimEvent::PhysicsDiverged { .. }) => level::ERROR,
-            _ => level::INFO,
+            EventKind::Sim(SimEvent::PhysicsDiverged { .. }) => Level::Error,
+            _ => Level::Info,
         };
-        self.write(
-            ch,
-            e.time,
-            &Log::new(Time::from_secs(e.time), level, e.kind.to_string()),
-        );
+        self.ch
+            .events
+            .log_with_time(&log(e.time, level, e.kind.to_string()), nanos(e.time));
     }
 
-    fn finish(&mut self, verdict: &Verdict, _metrics: &Metrics, time: f64) {
-        let Some(ch) = self.channels().map(|c| (c.events, c.verdict)) else {
-            return;
-        };
-        let ts = Time::from_secs(time);
+    fn finish(&mut self, verdict: &crate::verdict::Verdict, _metrics: &Metrics, time: f64) {
+        let ns = nanos(time);
         for c in verdict.criteria.iter().filter(|c| !c.passed) {
             let message = format!(
                 "criterion {} failed: {} (expected {})",
                 c.name, c.measured, c.expected
             );
-            self.write(ch.0, time, &Log::new(ts, level::ERROR, message));
+            self.ch
+                .events
+                .log_with_time(&log(time, Level::Error, message), ns);
         }
-        let label = verdict.status.label();
         let level = if verdict.status == Status::Pass {
-            level::INFO
+            Level::Info
         } else {
-            level::ERROR
+            Level::Error
         };
-        self.write(
-            ch.0,
-            time,
-            &Log::new(ts, level, format!("verdict: {label}")),
-        );
-        self.write(ch.1, time, &VerdictMessage::new(ts, verdict));
+        let label = verdict.status.label();
+        self.ch
+            .events
+            .log_with_time(&log(time, level, format!("verdict: {label}")), ns);
+        self.ch
+            .verdict
+            .log_with_time(&messages::Verdict::new(stamp(time), verdict), ns);
+        if let Some(l) = self.live.as_mut() {
+            l.finished(time);
+        }
         if let Err(e) = self.close() {
             self.fail(e);
         }

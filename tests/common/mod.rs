@@ -63,3 +63,102 @@ pub fn interrupt_after(cmd: &mut std::process::Command, ms: u64) -> std::process
         .success());
     child.wait_with_output().unwrap()
 }
+
+/// One message of a log, decoded the way a client does it: the channel's schema (a
+/// protobuf FileDescriptorSet) parsed with prost-reflect, the message decoded with it (no
+/// unknown fields anywhere), then shown as JSON (protobuf field names, defaults written).
+pub struct Decoded {
+    pub topic: String,
+    pub schema_name: String,
+    pub log_time: u64,
+    pub publish_time: u64,
+    pub value: serde_json::Value,
+}
+
+fn no_unknown_fields(m: &prost_reflect::DynamicMessage, topic: &str) {
+    assert_eq!(
+        m.unknown_fields().count(),
+        0,
+        "{topic}: {} has fields its schema does not declare",
+        prost_reflect::ReflectMessage::descriptor(m).full_name()
+    );
+    for (_, v) in m.fields() {
+        let items: Vec<&prost_reflect::Value> = match v {
+            prost_reflect::Value::List(l) => l.iter().collect(),
+            other => vec![other],
+        };
+        for i in items {
+            if let prost_reflect::Value::Message(inner) = i {
+                no_unknown_fields(inner, topic);
+            }
+        }
+    }
+}
+
+/// Every message of a finished or cut-short log, decoded (panics on any that does not
+/// decode with its channel's schema).
+pub fn decode_log(bytes: &[u8]) -> Vec<Decoded> {
+    use std::collections::HashMap;
+    let mut descs: HashMap<u16, prost_reflect::MessageDescriptor> = HashMap::new();
+    let mut out = Vec::new();
+    for m in mcap::MessageStream::new(bytes).unwrap() {
+        let Ok(m) = m else { break };
+        let s = m
+            .channel
+            .schema
+            .as_ref()
+            .expect("every channel has a schema");
+        assert_eq!(s.encoding, "protobuf", "{}", m.channel.topic);
+        assert_eq!(
+            m.channel.message_encoding, "protobuf",
+            "{}",
+            m.channel.topic
+        );
+        let desc = descs
+            .entry(m.channel.id)
+            .or_insert_with(|| {
+                let pool =
+                    prost_reflect::DescriptorPool::decode(s.data.as_ref()).unwrap_or_else(|e| {
+                        panic!("{}: schema {} does not parse: {e}", m.channel.topic, s.name)
+                    });
+                pool.get_message_by_name(&s.name).unwrap_or_else(|| {
+                    panic!(
+                        "{}: schema {} has no message {}",
+                        m.channel.topic, s.name, s.name
+                    )
+                })
+            })
+            .clone();
+        let msg =
+            prost_reflect::DynamicMessage::decode(desc, m.data.as_ref()).unwrap_or_else(|e| {
+                panic!(
+                    "{} at {}: does not decode: {e}",
+                    m.channel.topic, m.log_time
+                )
+            });
+        no_unknown_fields(&msg, &m.channel.topic);
+        let options = prost_reflect::SerializeOptions::new()
+            .use_proto_field_name(true)
+            .skip_default_fields(false)
+            .stringify_64_bit_integers(false);
+        let value = msg
+            .serialize_with_options(serde_json::value::Serializer, &options)
+            .unwrap();
+        out.push(Decoded {
+            topic: m.channel.topic.clone(),
+            schema_name: s.name.clone(),
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+            value,
+        });
+    }
+    out
+}
+
+/// The decoded messages of one topic.
+pub fn on<'a>(msgs: &'a [Decoded], topic: &str) -> Vec<&'a serde_json::Value> {
+    msgs.iter()
+        .filter(|m| m.topic == topic)
+        .map(|m| &m.value)
+        .collect()
+}

@@ -369,7 +369,7 @@ impl TwoGrade {
             rate = 0.0;
         }
         report.telemetry.push(Telemetry::Compliance(tick));
-        if here >= p.resume_clearance && self.grade2.ticks % 5 == 0 {
+        if here >= p.resume_clearance && self.grade2.ticks.is_multiple_of(5) {
             // Phase 3: the first grade takes over with a spline from where the limb is
             // commanded through the knots still ahead, the compliance's bend fading out by
             // the approach knot, or by a later one on the wall normal (20, then 10 mm out)
