@@ -42,6 +42,9 @@ pub struct RunArgs {
     pub max_wall: f64,
     /// Run with this planner instead of the scenario's.
     pub planner: Option<String>,
+    /// Serve the run live on HOST:PORT (`--live`), paced at `rate`.
+    pub live: Option<String>,
+    pub rate: f64,
 }
 
 /// `--planner P`: runs the scenario's task with planner `P` instead of its own. Err: the
@@ -106,6 +109,18 @@ pub fn run(args: &RunArgs) -> u8 {
             }
         }
     }
+    let operator = match &args.live {
+        Some(addr) => {
+            match crate::record::live::serve(&mut recorder, addr, args.rate, &args.command_line) {
+                Ok(inbox) => Some(inbox),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return EXIT_BAD_INPUT;
+                }
+            }
+        }
+        None => None,
+    };
     if args.progress {
         eprintln!(
             "trilimb {}: scenario '{}' (seed {seed_used}), {} s at dt {} s, {} Hz control",
@@ -121,7 +136,7 @@ pub fn run(args: &RunArgs) -> u8 {
         progress: args.progress,
         stop: Some(stop_flag()),
         max_wall: Some(args.max_wall),
-        ..RunOptions::default()
+        operator,
     };
     let observer: &mut dyn RunObserver = match recorder.as_mut() {
         Some(r) => r,
@@ -147,7 +162,7 @@ pub fn run(args: &RunArgs) -> u8 {
         r.wall_time,
         r.metrics.sim_time / r.wall_time.max(1e-9)
     );
-    if let Some(mut rec) = recorder {
+    if let Some(mut rec) = recorder.filter(|r| r.has_file()) {
         match rec.close() {
             Ok(()) => println!("  log: {}", rec.path().display()),
             Err(e) => {

@@ -40,6 +40,12 @@ enum Cmd {
         /// Run with this planner instead of the scenario's (as `sweep --planner`).
         #[arg(long)]
         planner: Option<String>,
+        /// Serve the run live over the Foxglove WebSocket protocol on HOST:PORT.
+        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+        live: Option<String>,
+        /// With --live: simulated seconds per wall-clock second (0: unpaced).
+        #[arg(long, default_value_t = 1.0)]
+        rate: f64,
     },
     /// Print the robot model, or with --fk the world pose of every link per configuration.
     Model {
@@ -147,6 +153,8 @@ fn main() -> ExitCode {
             no_record,
             max_wall,
             planner,
+            live,
+            rate,
         } => trilimb::cli::run(&trilimb::cli::RunArgs {
             scenario,
             seed,
@@ -156,6 +164,8 @@ fn main() -> ExitCode {
             command_line: std::env::args().collect::<Vec<_>>().join(" "),
             max_wall,
             planner,
+            live,
+            rate,
         }),
         Cmd::Suite {
             dir,

@@ -67,6 +67,30 @@ impl LiveOptions {
     }
 }
 
+/// `run --live ADDR --rate R`: serves the run through `recorder` (made without a file when
+/// the run is not recorded), prints where, and returns the operator's inbox.
+pub fn serve(
+    recorder: &mut Option<super::Recorder>,
+    addr: &str,
+    rate: f64,
+    command_line: &str,
+) -> Result<OperatorInbox, String> {
+    let opts = LiveOptions::parse(addr, rate)?;
+    let rec = recorder.get_or_insert_with(|| super::Recorder::without_file(command_line.into()));
+    let port = rec.serve_live(&opts)?;
+    eprintln!(
+        "live: ws://{}:{port} (Foxglove WebSocket; publish JSON on {OPERATOR_TOPIC} or {CLICKED_POINT_TOPIC} to drop an obstacle), {}",
+        opts.host,
+        if opts.rate > 0.0 {
+            format!("paced at {}x real time", opts.rate)
+        } else {
+            "unpaced".into()
+        }
+    );
+    rec.operator_inbox()
+        .ok_or_else(|| "live view not started".into())
+}
+
 /// World poses of the named frames of the last tick (to place a clicked point).
 type Frames = Arc<Mutex<Vec<(String, Isometry3<f64>)>>>;
 

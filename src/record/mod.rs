@@ -202,7 +202,12 @@ impl Recorder {
         self.live.as_ref().map(|l| l.inbox())
     }
 
-    /// The finished log's path (None: no file).
+    /// Whether it writes a file.
+    pub fn has_file(&self) -> bool {
+        self.path.is_some()
+    }
+
+    /// The finished log's path (empty: no file).
     pub fn path(&self) -> &Path {
         self.path.as_deref().unwrap_or(Path::new(""))
     }
