@@ -497,6 +497,10 @@ pub struct SweepArgs {
     pub record: String,
     pub max_wall: f64,
     pub command_line: String,
+    /// `--vary KEY=FROM:TO:STEP`: the runs for each value of a scenario key.
+    pub vary: Option<String>,
+    /// `--report DIR`: the sweep's figures.
+    pub report: Option<PathBuf>,
 }
 
 /// `trilimb sweep`: 0 when it ran (whatever the success rate), 2 on bad input.
@@ -541,7 +545,13 @@ pub fn sweep(args: &SweepArgs) -> u8 {
         progress: true,
         command_line: args.command_line.clone(),
     };
-    let lines = crate::sweep::run_sweep(&model, &sc, &opts);
+    let lines = match crate::report::vary_or_sweep(&model, &sc, args.vary.as_deref(), &opts) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_BAD_INPUT;
+        }
+    };
     if args.json {
         for l in &lines {
             println!("{}", serde_json::to_string(l).unwrap_or_default());
@@ -549,6 +559,12 @@ pub fn sweep(args: &SweepArgs) -> u8 {
         eprint!("{}", crate::sweep::report(&lines));
     } else {
         print!("{}", crate::sweep::report(&lines));
+    }
+    if let Some(dir) = &args.report {
+        if let Err(e) = crate::report::print_written(crate::report::sweep_report(&lines, dir)) {
+            eprintln!("error: {e}");
+            return 1;
+        }
     }
     if opts.stop.load(Ordering::SeqCst) {
         eprintln!(

@@ -119,6 +119,21 @@ enum Cmd {
         /// Wall-clock limit per run (s).
         #[arg(long, default_value_t = 600.0)]
         max_wall: f64,
+        /// Repeat the runs for each value of a scenario key: KEY=FROM:TO:STEP or KEY=V1,V2,...
+        /// (e.g. perception.latency=0:0.8:0.1).
+        #[arg(long)]
+        vary: Option<String>,
+        /// Also draw the sweep's figures (PNG and SVG) into this folder.
+        #[arg(long, value_name = "DIR")]
+        report: Option<PathBuf>,
+    },
+    /// Draw the figures of a run's MCAP log or of a sweep's result lines (PNG and SVG).
+    Report {
+        /// An MCAP log or a sweep's JSON lines (`sweep --json`).
+        input: PathBuf,
+        /// Folder for the figures (default: reports/<input name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Merge sweep result files (JSON lines of `sweep --json`) into one report.
     Merge {
@@ -193,6 +208,8 @@ fn main() -> ExitCode {
             json,
             record,
             max_wall,
+            vary,
+            report,
         } => trilimb::cli::sweep(&trilimb::cli::SweepArgs {
             scenario,
             runs,
@@ -204,7 +221,10 @@ fn main() -> ExitCode {
             record,
             max_wall,
             command_line: std::env::args().collect::<Vec<_>>().join(" "),
+            vary,
+            report,
         }),
+        Cmd::Report { input, out } => trilimb::report::cli(&input, out.as_deref()),
         Cmd::Merge { results, json } => trilimb::cli::merge(&results, json),
         Cmd::Inspect { log, json } => trilimb::cli::inspect(&log, json),
         Cmd::Model { model, fk } => trilimb::cli::model(&model, fk.as_deref()),

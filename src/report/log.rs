@@ -1,0 +1,469 @@
+//! The figures of one run, from its log (decoded by its own schemas, `record::decode`).
+
+use super::plot::{Figure, HLine, Panel, Series, Style};
+use crate::record::{decode, topic};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use serde_json::Value;
+use std::collections::{BTreeMap, HashMap};
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().unwrap_or(f64::NAN)
+}
+
+fn arr(v: &Value) -> &[Value] {
+    v.as_array().map(Vec::as_slice).unwrap_or(&[])
+}
+
+/// The figures a log holds data for.
+pub fn figures(bytes: &[u8], scenario: &str) -> Result<Vec<Figure>, String> {
+    let msgs = decode::read(bytes, &[])?;
+    let on = |t: &str| -> Vec<(f64, &Value)> {
+        msgs.iter()
+            .filter(|m| m.topic == t)
+            .map(|m| (m.time, &m.value))
+            .collect()
+    };
+    let mut out = Vec::new();
+    let joints = on(topic::JOINT_STATES);
+    let limb = moving_limb(&joints);
+    if let Some(l) = &limb {
+        out.push(joint_figure(&joints, l, scenario));
+    }
+    let gens = on(topic::PLANNER);
+    if !gens.is_empty() {
+        out.push(fitness_figure(&gens, scenario));
+    }
+    let comp = on(topic::COMPLIANCE);
+    if !comp.is_empty() {
+        out.push(compliance_figure(&comp, scenario));
+    }
+    let cl = on(topic::CLEARANCE);
+    if cl.iter().any(|(_, c)| !arr(&c["obstacles"]).is_empty()) {
+        out.push(clearance_figure(&cl, scenario));
+    }
+    let cups = on(topic::CUPS);
+    if !cups.is_empty() {
+        out.push(cup_figure(&cups, scenario));
+    }
+    if let Some(l) = &limb {
+        let tf = on(topic::TF);
+        let scenes = on(topic::SCENE);
+        let plans = on(topic::CUP_PATH);
+        out.push(path_figure(&tf, &scenes, &plans, l, scenario));
+    }
+    Ok(out)
+}
+
+/// The limb whose worm joints travelled furthest.
+fn moving_limb(joints: &[(f64, &Value)]) -> Option<String> {
+    let first = joints.first()?.1;
+    let names: Vec<&str> = arr(&first["name"])
+        .iter()
+        .filter_map(|n| n.as_str())
+        .collect();
+    let mut travel: BTreeMap<String, f64> = BTreeMap::new();
+    for (i, n) in names.iter().enumerate() {
+        let Some(l) = n
+            .strip_suffix("_hip_yaw")
+            .or(n.strip_suffix("_hip_pitch"))
+            .or(n.strip_suffix("_knee"))
+        else {
+            continue;
+        };
+        let (lo, hi) =
+            joints
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (_, j)| {
+                    let q = f(&j["position"][i]);
+                    (lo.min(q), hi.max(q))
+                });
+        *travel.entry(l.to_string()).or_default() += hi - lo;
+    }
+    travel
+        .into_iter()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(l, _)| l)
+}
+
+fn joint_figure(joints: &[(f64, &Value)], limb: &str, scenario: &str) -> Figure {
+    let names: Vec<String> = arr(&joints[0].1["name"])
+        .iter()
+        .filter_map(|n| n.as_str().map(str::to_string))
+        .collect();
+    let mut panels = Vec::new();
+    for (k, (joint, what)) in [
+        ("hip_yaw", "hip yaw (θ3)"),
+        ("hip_pitch", "hip pitch (θ4/θ5)"),
+        ("knee", "knee (θ6/θ7)"),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let Some(i) = names.iter().position(|n| *n == format!("{limb}_{joint}")) else {
+            continue;
+        };
+        let series = |field: &str| -> Vec<(f64, f64)> {
+            joints
+                .iter()
+                .map(|(t, j)| (*t, f(&j[field][i]).to_degrees()))
+                .collect()
+        };
+        panels.push(Panel {
+            title: format!("limb {limb} {what}"),
+            x_label: "time (s)".into(),
+            y_label: "angle (deg)".into(),
+            series: vec![
+                Series::new("measured", series("position"), Style::Line, k),
+                Series::new(
+                    "target (servo setpoint)",
+                    series("target"),
+                    Style::Dashed,
+                    7,
+                ),
+            ],
+            ..Panel::default()
+        });
+    }
+    Figure {
+        name: "joints".into(),
+        title: format!(
+            "{scenario}: the moving limb's joints and their targets (paper Figs. 3, 5, 7)"
+        ),
+        panels,
+        columns: 1,
+        panel_size: (900, 260),
+    }
+}
+
+fn fitness_figure(gens: &[(f64, &Value)], scenario: &str) -> Figure {
+    let pick = |field: &str| -> Vec<(f64, f64)> {
+        gens.iter()
+            .enumerate()
+            .map(|(i, (_, g))| (i as f64, f(&g[field])))
+            .collect()
+    };
+    let mut series = vec![
+        Series::new("best", pick("best"), Style::Line, 1),
+        Series::new("mean", pick("mean"), Style::Line, 0),
+    ];
+    // Where a new inner run (or planning phase) starts.
+    let starts: Vec<(f64, f64)> = gens
+        .iter()
+        .enumerate()
+        .filter(|(_, (_, g))| g["generation"].as_u64() == Some(0))
+        .map(|(i, (_, g))| (i as f64, f(&g["best"])))
+        .collect();
+    if starts.len() > 1 {
+        series.push(Series::new(
+            "start of an inner run / phase",
+            starts,
+            Style::Points,
+            3,
+        ));
+    }
+    Figure {
+        name: "fitness".into(),
+        title: format!("{scenario}: GA fitness per generation (paper Fig. 9)"),
+        panels: vec![Panel {
+            title: "fitness (C_max − Σ wᵢfᵢ)".into(),
+            x_label: "generation (all inner runs in order)".into(),
+            y_label: "fitness".into(),
+            series,
+            ..Panel::default()
+        }],
+        columns: 1,
+        panel_size: (900, 420),
+    }
+}
+
+fn compliance_figure(comp: &[(f64, &Value)], scenario: &str) -> Figure {
+    let col = |field: &str, k: usize, scale: f64| -> Vec<(f64, f64)> {
+        comp.iter()
+            .map(|(t, c)| (*t, f(&c[field][k]) * scale))
+            .collect()
+    };
+    let torques = (0..3)
+        .map(|k| {
+            Series::new(
+                ["T1 shank", "T2 thigh", "T3 coxa"][k],
+                col("torque", k, 1.0),
+                Style::Line,
+                k,
+            )
+        })
+        .collect();
+    let dtheta = (0..5)
+        .map(|k| {
+            Series::new(
+                format!("Δθ{}", k + 3),
+                col("dtheta", k, 1.0),
+                Style::Line,
+                k,
+            )
+        })
+        .collect();
+    let mut rules: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+    for (t, c) in comp {
+        for r in arr(&c["fired"]) {
+            let name = r["rule"].as_str().unwrap_or("?").to_string();
+            rules.entry(name).or_default().push((*t, f(&r["strength"])));
+        }
+    }
+    let rules = rules
+        .into_iter()
+        .enumerate()
+        .map(|(i, (name, pts))| Series::new(name, pts, Style::Points, i))
+        .collect();
+    Figure {
+        name: "compliance".into(),
+        title: format!("{scenario}: the second grade, virtual compliance (paper Figs. 13–15)"),
+        panels: vec![
+            Panel {
+                title: "virtual bar torques T = F·h (eqs. 13–14)".into(),
+                x_label: "time (s)".into(),
+                y_label: "torque (1/mm)".into(),
+                series: torques,
+                ..Panel::default()
+            },
+            Panel {
+                title: "fired rules (eq. 16): firing strength".into(),
+                x_label: "time (s)".into(),
+                y_label: "strength (0–1)".into(),
+                series: rules,
+                y_include: Some((0.0, 1.0)),
+                ..Panel::default()
+            },
+            Panel {
+                title: "defuzzified joint corrections Δθ3…Δθ7".into(),
+                x_label: "time (s)".into(),
+                y_label: "Δθ (deg per control tick)".into(),
+                series: dtheta,
+                ..Panel::default()
+            },
+        ],
+        columns: 1,
+        panel_size: (900, 280),
+    }
+}
+
+fn clearance_figure(cl: &[(f64, &Value)], scenario: &str) -> Figure {
+    let mut per: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+    for (t, c) in cl {
+        for o in arr(&c["obstacles"]) {
+            let name = o["obstacle"].as_str().unwrap_or("?").to_string();
+            per.entry(name)
+                .or_default()
+                .push((*t, f(&o["distance"]) * 1e3));
+        }
+    }
+    let criterion = cl.iter().find_map(|(_, c)| c["criterion"].as_f64());
+    let min = cl
+        .iter()
+        .filter_map(|(_, c)| c["min_distance"].as_f64())
+        .fold(f64::INFINITY, f64::min);
+    Figure {
+        name: "clearance".into(),
+        title: format!(
+            "{scenario}: robot–obstacle clearance (smallest {:.1} mm)",
+            min * 1e3
+        ),
+        panels: vec![Panel {
+            title: "distance from the nearest link to each obstacle".into(),
+            x_label: "time (s)".into(),
+            y_label: "clearance (mm)".into(),
+            series: per
+                .into_iter()
+                .enumerate()
+                .map(|(i, (n, p))| Series::new(n, p, Style::Line, i))
+                .collect(),
+            hlines: criterion
+                .map(|c| HLine {
+                    label: format!("criterion min_clearance {:.0} mm", c * 1e3),
+                    y: c * 1e3,
+                })
+                .into_iter()
+                .collect(),
+            y_include: Some((0.0, 0.0)),
+            ..Panel::default()
+        }],
+        columns: 1,
+        panel_size: (900, 420),
+    }
+}
+
+fn cup_figure(cups: &[(f64, &Value)], scenario: &str) -> Figure {
+    let limbs: Vec<String> = arr(&cups[0].1["cups"])
+        .iter()
+        .map(|c| c["limb"].as_str().unwrap_or("?").to_string())
+        .collect();
+    let first = &cups[0].1["cups"][0];
+    let mut panels = Vec::new();
+    for (field, limit, what, unit) in [
+        ("pull", "pull_limit", "pull-off force", "N"),
+        ("shear", "shear_limit", "shear force", "N"),
+        ("peel", "peel_limit", "peel moment", "N·m"),
+    ] {
+        let series = limbs
+            .iter()
+            .enumerate()
+            .map(|(k, l)| {
+                // Only while the cup holds (a free cup carries no load).
+                let pts = cups
+                    .iter()
+                    .filter(|(_, c)| c["cups"][k]["state"] == "Attached")
+                    .map(|(t, c)| (*t, f(&c["cups"][k][field])))
+                    .collect();
+                Series::new(format!("cup {l}"), pts, Style::Points, k)
+            })
+            .collect();
+        panels.push(Panel {
+            title: format!("{what} while held, against its limit"),
+            x_label: "time (s)".into(),
+            y_label: format!("{field} ({unit})"),
+            series,
+            hlines: vec![HLine {
+                label: format!("limit {} {unit}", f(&first[limit])),
+                y: f(&first[limit]),
+            }],
+            y_include: Some((0.0, 0.0)),
+            ..Panel::default()
+        });
+    }
+    Figure {
+        name: "cups".into(),
+        title: format!("{scenario}: suction-cup loads (mean over the load window)"),
+        panels,
+        columns: 1,
+        panel_size: (900, 260),
+    }
+}
+
+fn iso(t: &Value) -> Isometry3<f64> {
+    let (p, r) = (&t["translation"], &t["rotation"]);
+    Isometry3::from_parts(
+        Translation3::new(f(&p["x"]), f(&p["y"]), f(&p["z"])),
+        UnitQuaternion::from_quaternion(Quaternion::new(
+            f(&r["w"]),
+            f(&r["x"]),
+            f(&r["y"]),
+            f(&r["z"]),
+        )),
+    )
+}
+
+/// World pose of `frame` from one `/tf` message (parent → child chains up to `world`).
+fn world_pose(tf: &Value, frame: &str) -> Option<Isometry3<f64>> {
+    let map: HashMap<&str, (&str, Isometry3<f64>)> = arr(&tf["transforms"])
+        .iter()
+        .map(|t| {
+            (
+                t["child_frame_id"].as_str().unwrap_or(""),
+                (t["parent_frame_id"].as_str().unwrap_or(""), iso(t)),
+            )
+        })
+        .collect();
+    let mut pose = Isometry3::identity();
+    let mut f = frame;
+    for _ in 0..64 {
+        if f == "world" {
+            return Some(pose);
+        }
+        let (parent, p) = map.get(f)?;
+        pose = p * pose;
+        f = parent;
+    }
+    None
+}
+
+fn path_figure(
+    tf: &[(f64, &Value)],
+    scenes: &[(f64, &Value)],
+    plans: &[(f64, &Value)],
+    limb: &str,
+    scenario: &str,
+) -> Figure {
+    let cup = format!("{limb}_cup");
+    let path: Vec<Vector3<f64>> = tf
+        .iter()
+        .step_by(5)
+        .filter_map(|(_, m)| world_pose(m, &cup).map(|p| p.translation.vector))
+        .collect();
+    // Each obstacle where it first appeared, with the radius of its outline.
+    let mut obstacles: BTreeMap<String, (Vector3<f64>, f64)> = BTreeMap::new();
+    for (_, s) in scenes {
+        for e in arr(&s["entities"]) {
+            let id = e["id"].as_str().unwrap_or("");
+            let Some(name) = id.strip_prefix("obstacle/") else {
+                continue;
+            };
+            if obstacles.contains_key(name) {
+                continue;
+            }
+            let size = arr(&e["spheres"])
+                .iter()
+                .chain(arr(&e["cubes"]))
+                .map(|p| f(&p["size"]["x"]).max(f(&p["size"]["y"])) / 2.0)
+                .fold(0.0, f64::max);
+            let at = tf.iter().find_map(|(_, m)| world_pose(m, id));
+            if let Some(p) = at {
+                obstacles.insert(name.to_string(), (p.translation.vector, size));
+            }
+        }
+    }
+    let planned: Vec<Vec<Vector3<f64>>> = plans
+        .iter()
+        .map(|(_, p)| {
+            arr(&p["poses"])
+                .iter()
+                .map(|q| {
+                    let v = &q["position"];
+                    Vector3::new(f(&v["x"]), f(&v["y"]), f(&v["z"]))
+                })
+                .collect()
+        })
+        .collect();
+    let view = |title: &str, a: usize, b: usize, la: &str, lb: &str| {
+        let mut series = vec![Series::new(
+            format!("cup {limb} (measured)"),
+            path.iter().map(|p| (p[a], p[b])).collect(),
+            Style::Line,
+            0,
+        )];
+        for (i, pl) in planned.iter().enumerate() {
+            series.push(Series::new(
+                if i == 0 { "planned cup path(s)" } else { "" },
+                pl.iter().map(|p| (p[a], p[b])).collect(),
+                Style::Dashed,
+                2,
+            ));
+        }
+        if !obstacles.is_empty() {
+            let mut s = Series::new(
+                "obstacles",
+                obstacles.values().map(|(p, _)| (p[a], p[b])).collect(),
+                Style::Circles,
+                1,
+            );
+            s.bars = obstacles.values().map(|(_, r)| (*r, 0.0)).collect();
+            series.push(s);
+        }
+        Panel {
+            title: title.into(),
+            x_label: la.into(),
+            y_label: lb.into(),
+            series,
+            equal_aspect: true,
+            ..Panel::default()
+        }
+    };
+    Figure {
+        name: "cup_path".into(),
+        title: format!("{scenario}: the moving cup's path and the obstacles"),
+        panels: vec![
+            view("top view (x–y)", 0, 1, "x (m)", "y (m)"),
+            view("side view (x–z)", 0, 2, "x (m)", "z (m)"),
+        ],
+        columns: 2,
+        panel_size: (560, 520),
+    }
+}

@@ -1,0 +1,320 @@
+//! Figures as data (panels of series), drawn with plotters to PNG (bitmap backend) and SVG.
+//! Text uses a bundled subset of DejaVu Sans (`assets/fonts/`, through plotters' ab_glyph
+//! backend), so no system font or fontconfig is needed.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+
+static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans-subset.ttf");
+
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// How a series is drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Style {
+    Line,
+    Dashed,
+    Points,
+    /// Points with vertical bars from `lo` to `hi` (see [`Series::bars`]).
+    ErrorBars,
+    /// Bars from 0 to y, centred at x.
+    Bars,
+    /// Outlines of circles of radius `r` (see [`Series::bars`]: lo = radius) at each point.
+    Circles,
+}
+
+#[derive(Debug, Clone)]
+pub struct Series {
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+    /// For error bars: (lo, hi) per point; for circles: (radius, _).
+    pub bars: Vec<(f64, f64)>,
+    pub style: Style,
+    /// Index into the palette (series that belong together share one).
+    pub colour: usize,
+}
+
+impl Series {
+    pub fn new(
+        label: impl Into<String>,
+        points: Vec<(f64, f64)>,
+        style: Style,
+        colour: usize,
+    ) -> Series {
+        Series {
+            label: label.into(),
+            points,
+            bars: Vec::new(),
+            style,
+            colour,
+        }
+    }
+}
+
+/// A horizontal reference line (a limit, a criterion).
+#[derive(Debug, Clone)]
+pub struct HLine {
+    pub label: String,
+    pub y: f64,
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct Panel {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub series: Vec<Series>,
+    pub hlines: Vec<HLine>,
+    /// Names for integer x positions (bar charts).
+    pub x_names: Vec<String>,
+    /// Same scale on both axes (maps).
+    pub equal_aspect: bool,
+    /// y range forced to include this interval.
+    pub y_include: Option<(f64, f64)>,
+}
+
+/// A figure: a title and panels stacked in `columns` columns.
+#[derive(Debug, Clone)]
+pub struct Figure {
+    /// File stem (`<name>.png`, `<name>.svg`).
+    pub name: String,
+    pub title: String,
+    pub panels: Vec<Panel>,
+    pub columns: usize,
+    /// Pixels of one panel.
+    pub panel_size: (u32, u32),
+}
+
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
+];
+
+fn colour(i: usize) -> RGBColor {
+    PALETTE[i % PALETTE.len()]
+}
+
+fn range(v: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for x in v.filter(|x| x.is_finite()) {
+        lo = lo.min(x);
+        hi = hi.max(x);
+    }
+    (lo <= hi).then_some((lo, hi))
+}
+
+fn pad((lo, hi): (f64, f64)) -> (f64, f64) {
+    let d = (hi - lo).abs().max(1e-9 + 1e-3 * hi.abs().max(lo.abs()));
+    (lo - 0.05 * d, hi + 0.05 * d)
+}
+
+/// The most points a series keeps (every k-th point beyond: a figure, not the data).
+pub const MAX_POINTS: usize = 1200;
+
+fn thin(s: &Series) -> Series {
+    let k = s.points.len().div_ceil(MAX_POINTS).max(1);
+    if k == 1 || s.style == Style::Bars {
+        return s.clone();
+    }
+    let mut t = s.clone();
+    t.points = s.points.iter().step_by(k).copied().collect();
+    t.bars = s.bars.iter().step_by(k).copied().collect();
+    t
+}
+
+fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> Result<(), String> {
+    let mut p = p.clone();
+    p.series = p.series.iter().map(thin).collect();
+    let p = &p;
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let xs = p.series.iter().flat_map(|s| {
+        s.points.iter().enumerate().flat_map(move |(i, pt)| {
+            let r = if s.style == Style::Circles {
+                s.bars.get(i).map(|b| b.0).unwrap_or(0.0)
+            } else {
+                0.0
+            };
+            [pt.0 - r, pt.0 + r]
+        })
+    });
+    let mut xr = range(xs).unwrap_or((0.0, 1.0));
+    if !p.x_names.is_empty() {
+        xr = (-0.5, p.x_names.len() as f64 - 0.5);
+    }
+    let ys = p
+        .series
+        .iter()
+        .flat_map(|s| {
+            s.points.iter().enumerate().flat_map(move |(i, pt)| {
+                let b = s.bars.get(i).copied();
+                match (s.style, b) {
+                    (Style::ErrorBars, Some((lo, hi))) => vec![pt.1, lo, hi],
+                    (Style::Circles, Some((r, _))) => vec![pt.1 - r, pt.1 + r],
+                    (Style::Bars, _) => vec![0.0, pt.1],
+                    _ => vec![pt.1],
+                }
+            })
+        })
+        .chain(p.hlines.iter().map(|h| h.y))
+        .chain(p.y_include.into_iter().flat_map(|(a, b)| [a, b]));
+    let mut yr = range(ys).unwrap_or((0.0, 1.0));
+    if p.x_names.is_empty() {
+        xr = pad(xr);
+    }
+    yr = pad(yr);
+    if p.equal_aspect {
+        // Widen the shorter range so one metre is as long on both axes.
+        let (w, h) = area.dim_in_pixel();
+        let (w, h) = ((w as f64 - 70.0).max(1.0), (h as f64 - 80.0).max(1.0));
+        let (dx, dy) = (xr.1 - xr.0, yr.1 - yr.0);
+        if dx / w > dy / h {
+            let c = (yr.0 + yr.1) / 2.0;
+            yr = (c - dx * h / w / 2.0, c + dx * h / w / 2.0);
+        } else {
+            let c = (xr.0 + xr.1) / 2.0;
+            xr = (c - dy * w / h / 2.0, c + dy * w / h / 2.0);
+        }
+    }
+    let mut chart = ChartBuilder::on(area)
+        .caption(&p.title, ("sans-serif", 17))
+        .margin(8)
+        .x_label_area_size(if p.x_names.is_empty() { 38 } else { 70 })
+        .y_label_area_size(62)
+        .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+        .map_err(e)?;
+    let names = p.x_names.clone();
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(&p.x_label)
+        .y_desc(&p.y_label)
+        .label_style(("sans-serif", 12))
+        .axis_desc_style(("sans-serif", 13))
+        .light_line_style(RGBColor(235, 235, 235));
+    let formatter = move |x: &f64| {
+        let i = x.round();
+        if (x - i).abs() < 1e-6 && i >= 0.0 {
+            names.get(i as usize).cloned().unwrap_or_default()
+        } else {
+            String::new()
+        }
+    };
+    if !p.x_names.is_empty() {
+        mesh.x_labels(p.x_names.len() * 2 + 1)
+            .x_label_formatter(&formatter);
+    }
+    mesh.draw().map_err(e)?;
+    for s in &p.series {
+        let c = colour(s.colour);
+        let style = c.stroke_width(2);
+        let pts = s.points.iter().copied();
+        let anno = match s.style {
+            Style::Line => chart.draw_series(LineSeries::new(pts, style)).map_err(e)?,
+            Style::Dashed => chart
+                .draw_series(DashedLineSeries::new(pts, 6, 4, c.stroke_width(1)))
+                .map_err(e)?,
+            Style::Points => chart
+                .draw_series(pts.map(|p| Circle::new(p, 3, c.filled())))
+                .map_err(e)?,
+            Style::ErrorBars => {
+                chart
+                    .draw_series(s.points.iter().zip(&s.bars).map(|(p, (lo, hi))| {
+                        ErrorBar::new_vertical(p.0, *lo, p.1, *hi, c.stroke_width(2), 8)
+                    }))
+                    .map_err(e)?;
+                chart
+                    .draw_series(pts.map(|p| Circle::new(p, 4, c.filled())))
+                    .map_err(e)?
+            }
+            Style::Bars => chart
+                .draw_series(pts.map(|(x, y)| {
+                    Rectangle::new([(x - 0.35, 0.0), (x + 0.35, y)], c.mix(0.8).filled())
+                }))
+                .map_err(e)?,
+            Style::Circles => {
+                // Outlines as polygons in data coordinates (a circle stays round on an
+                // equal-aspect panel).
+                chart
+                    .draw_series(s.points.iter().zip(&s.bars).map(|(p, (r, _))| {
+                        let ring: Vec<(f64, f64)> = (0..=36)
+                            .map(|k| {
+                                let a = k as f64 * std::f64::consts::TAU / 36.0;
+                                (p.0 + r * a.cos(), p.1 + r * a.sin())
+                            })
+                            .collect();
+                        PathElement::new(ring, c.stroke_width(2))
+                    }))
+                    .map_err(e)?
+            }
+        };
+        if !s.label.is_empty() {
+            anno.label(s.label.clone()).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3))
+            });
+        }
+    }
+    for (i, h) in p.hlines.iter().enumerate() {
+        let c = RGBColor(90, 90, 90);
+        let (x0, x1) = (xr.0, xr.1);
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(x0, h.y), (x1, h.y)],
+                8,
+                5,
+                c.stroke_width(if i == 0 { 2 } else { 1 }),
+            ))
+            .map_err(e)?
+            .label(h.label.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+    }
+    if p.series.iter().any(|s| !s.label.is_empty()) || !p.hlines.is_empty() {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font(("sans-serif", 11))
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(180, 180, 180))
+            .draw()
+            .map_err(e)?;
+    }
+    Ok(())
+}
+
+fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> Result<(), String> {
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let root = root.titled(&f.title, ("sans-serif", 22)).map_err(e)?;
+    let cols = f.columns.max(1);
+    let rows = f.panels.len().div_ceil(cols).max(1);
+    let areas = root.split_evenly((rows, cols));
+    for (p, a) in f.panels.iter().zip(&areas) {
+        draw_panel(a, p)?;
+    }
+    root.present().map_err(e)
+}
+
+/// Writes `<dir>/<name>.png` and `<dir>/<name>.svg`.
+pub fn write(f: &Figure, dir: &Path) -> Result<Vec<PathBuf>, String> {
+    register_font();
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let cols = f.columns.max(1) as u32;
+    let rows = f.panels.len().div_ceil(f.columns.max(1)).max(1) as u32;
+    let size = (f.panel_size.0 * cols, f.panel_size.1 * rows + 40);
+    let png = dir.join(format!("{}.png", f.name));
+    let svg = dir.join(format!("{}.svg", f.name));
+    draw(BitMapBackend::new(&png, size).into_drawing_area(), f)
+        .map_err(|e| format!("{}: {e}", png.display()))?;
+    draw(SVGBackend::new(&svg, size).into_drawing_area(), f)
+        .map_err(|e| format!("{}: {e}", svg.display()))?;
+    Ok(vec![png, svg])
+}

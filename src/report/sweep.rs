@@ -1,0 +1,162 @@
+//! The figures of a sweep, from its result lines (`sweep --json`): success rate with its
+//! 95% Wilson interval against each randomised (or `--vary`'d) variable, binned, and the
+//! failure reasons.
+
+use super::plot::{Figure, Panel, Series, Style};
+use crate::sweep::{wilson, RunLine};
+use std::collections::BTreeMap;
+
+/// Bins when a variable takes more distinct values than this.
+pub const MAX_DISTINCT: usize = 12;
+/// Equal-width bins of a continuous variable.
+pub const BINS: usize = 6;
+
+/// Every numeric leaf of `drawn` (arrays by index: `position_offset[0]`).
+fn variables(l: &RunLine) -> Vec<(String, f64)> {
+    let mut out = Vec::new();
+    if let Some(o) = l.drawn.as_object() {
+        for (k, v) in o {
+            match v {
+                serde_json::Value::Number(n) => out.extend(n.as_f64().map(|x| (k.clone(), x))),
+                serde_json::Value::Array(a) => {
+                    for (i, x) in a.iter().enumerate() {
+                        if let Some(x) = x.as_f64() {
+                            out.push((format!("{k}[{i}]"), x));
+                        }
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    out
+}
+
+fn success_panel(name: &str, runs: &[(f64, bool)]) -> Panel {
+    let mut values: Vec<f64> = runs.iter().map(|r| r.0).collect();
+    values.sort_by(f64::total_cmp);
+    values.dedup();
+    // (centre, passed, total) per bin.
+    let mut bins: Vec<(f64, u64, u64)> = Vec::new();
+    if values.len() <= MAX_DISTINCT {
+        for v in &values {
+            let n = runs.iter().filter(|r| r.0 == *v).count() as u64;
+            let k = runs.iter().filter(|r| r.0 == *v && r.1).count() as u64;
+            bins.push((*v, k, n));
+        }
+    } else {
+        let (lo, hi) = (values[0], values[values.len() - 1]);
+        let w = (hi - lo) / BINS as f64;
+        for b in 0..BINS {
+            let (a, z) = (lo + b as f64 * w, lo + (b + 1) as f64 * w);
+            let inside = |x: f64| x >= a && (x < z || (b == BINS - 1 && x <= z));
+            let n = runs.iter().filter(|r| inside(r.0)).count() as u64;
+            let k = runs.iter().filter(|r| inside(r.0) && r.1).count() as u64;
+            if n > 0 {
+                bins.push(((a + z) / 2.0, k, n));
+            }
+        }
+    }
+    let mut s = Series::new(
+        "success rate (95% Wilson interval)",
+        bins.iter()
+            .map(|(x, k, n)| (*x, 100.0 * *k as f64 / *n as f64))
+            .collect(),
+        Style::ErrorBars,
+        0,
+    );
+    s.bars = bins
+        .iter()
+        .map(|(_, k, n)| {
+            let (lo, hi) = wilson(*k, *n);
+            (100.0 * lo, 100.0 * hi)
+        })
+        .collect();
+    let per_bin: Vec<String> = bins.iter().map(|b| b.2.to_string()).collect();
+    Panel {
+        title: format!("{name} (runs per bin: {})", per_bin.join(", ")),
+        x_label: name.to_string(),
+        y_label: "success (%)".into(),
+        series: vec![s],
+        y_include: Some((0.0, 100.0)),
+        ..Panel::default()
+    }
+}
+
+/// Success against each variable, and the failure reasons.
+pub fn figures(lines: &[RunLine]) -> Vec<Figure> {
+    let scenario = lines
+        .first()
+        .map(|l| l.scenario.as_str())
+        .unwrap_or("sweep");
+    let planner = lines.first().map(|l| l.planner.as_str()).unwrap_or("-");
+    let mut per: BTreeMap<String, Vec<(f64, bool)>> = BTreeMap::new();
+    for l in lines {
+        for (k, v) in variables(l) {
+            per.entry(k).or_default().push((v, l.passed));
+        }
+    }
+    let n = lines.len() as u64;
+    let k = lines.iter().filter(|l| l.passed).count() as u64;
+    let (lo, hi) = wilson(k, n);
+    let mut out = Vec::new();
+    let panels: Vec<Panel> = per
+        .iter()
+        .filter(|(_, v)| v.len() == lines.len())
+        .map(|(name, runs)| success_panel(name, runs))
+        .collect();
+    if !panels.is_empty() {
+        let columns = if panels.len() > 1 { 2 } else { 1 };
+        out.push(Figure {
+            name: "sweep_success".into(),
+            title: format!(
+                "{scenario} ({planner}): success {k}/{n} = {:.1}% (95% {:.1}–{:.1}%) against each variable",
+                100.0 * k as f64 / n.max(1) as f64,
+                100.0 * lo,
+                100.0 * hi
+            ),
+            panels,
+            columns,
+            panel_size: (560, 340),
+        });
+    }
+    let mut reasons: BTreeMap<String, usize> = BTreeMap::new();
+    for l in lines.iter().filter(|l| !l.passed) {
+        if l.failed.is_empty() {
+            *reasons.entry(l.status.clone()).or_default() += 1;
+        }
+        for f in &l.failed {
+            *reasons.entry(f.clone()).or_default() += 1;
+        }
+    }
+    let mut reasons: Vec<(String, usize)> = reasons.into_iter().collect();
+    reasons.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+    out.push(Figure {
+        name: "sweep_failures".into(),
+        title: format!(
+            "{scenario} ({planner}): failure reasons, {} of {n} runs failed",
+            n - k
+        ),
+        panels: vec![Panel {
+            title: "failed criterion (a run may fail several)".into(),
+            x_label: String::new(),
+            y_label: "runs".into(),
+            series: vec![Series::new(
+                "",
+                reasons
+                    .iter()
+                    .enumerate()
+                    .map(|(i, r)| (i as f64, r.1 as f64))
+                    .collect(),
+                Style::Bars,
+                1,
+            )],
+            x_names: reasons.iter().map(|r| r.0.clone()).collect(),
+            y_include: Some((0.0, 1.0)),
+            ..Panel::default()
+        }],
+        columns: 1,
+        panel_size: (800, 380),
+    });
+    out
+}
