@@ -253,10 +253,55 @@ fn check_events(r: &Recorded) {
     }
 }
 
+/// A Plot path of the layout (`/topic.field[i].field`) resolved in a decoded message.
+fn resolves(v: &serde_json::Value, path: &str) -> bool {
+    let mut cur = v;
+    for part in path.split('.') {
+        let (name, index) = match part.split_once('[') {
+            Some((n, i)) => (n, i.trim_end_matches(']').parse::<usize>().ok()),
+            None => (part, None),
+        };
+        cur = &cur[name];
+        if let Some(i) = index {
+            cur = &cur[i];
+        }
+    }
+    cur.is_number()
+}
+
+/// Every plotted path of foxglove/trilimb.layout.json names a number some log carries.
+fn check_layout(all: &[Recorded]) {
+    let layout: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("foxglove/trilimb.layout.json")).unwrap(),
+    )
+    .unwrap();
+    for (panel, cfg) in layout["configById"].as_object().unwrap() {
+        for p in cfg["paths"].as_array().into_iter().flatten() {
+            let value = p["value"].as_str().unwrap();
+            if value.parse::<f64>().is_ok() {
+                continue; // a reference line
+            }
+            let (topic, field) = value[1..].split_once('.').unwrap();
+            let topic = format!("/{topic}");
+            assert!(
+                all.iter()
+                    .flat_map(|r| r.msgs.iter())
+                    .any(|m| m.topic == topic && resolves(&m.value, field)),
+                "{panel}: {value} is not in any bundled log"
+            );
+        }
+        if let Some(t) = cfg["topicPath"].as_str() {
+            assert!(all.iter().flat_map(|r| r.msgs.iter()).any(|m| m.topic == t));
+        }
+    }
+}
+
 #[test]
-fn every_bundled_log_decodes_with_its_own_schemas_and_its_scene_survives_a_seek() {
+fn every_bundled_log_decodes_with_its_own_schemas_survives_a_seek_and_feeds_the_layout() {
     let mut seen = (0, 0);
-    for r in recorded() {
+    let all = recorded();
+    check_layout(&all);
+    for r in all {
         // decode_log already parsed every schema and decoded every message; every channel
         // with messages is one a client knows how to read.
         assert!(!r.msgs.is_empty(), "{}", r.name);
