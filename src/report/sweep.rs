@@ -58,7 +58,7 @@ fn success_panel(name: &str, runs: &[(f64, bool)]) -> Panel {
         }
     }
     let mut s = Series::new(
-        "success rate (95% Wilson interval)",
+        "",
         bins.iter()
             .map(|(x, k, n)| (*x, 100.0 * *k as f64 / *n as f64))
             .collect(),
@@ -74,7 +74,14 @@ fn success_panel(name: &str, runs: &[(f64, bool)]) -> Panel {
         .collect();
     let per_bin: Vec<String> = bins.iter().map(|b| b.2.to_string()).collect();
     Panel {
-        title: format!("{name} (runs per bin: {})", per_bin.join(", ")),
+        title: if bins.iter().all(|b| b.2 == bins[0].2) {
+            format!("success, 95% Wilson interval ({} runs a bin)", bins[0].2)
+        } else {
+            format!(
+                "success, 95% Wilson interval (runs: {})",
+                per_bin.join(", ")
+            )
+        },
         x_label: name.to_string(),
         y_label: "success (%)".into(),
         series: vec![s],
@@ -83,11 +90,29 @@ fn success_panel(name: &str, runs: &[(f64, bool)]) -> Panel {
     }
 }
 
+/// The smallest robot–obstacle clearance of each run against a variable (mm).
+fn clearance_panel(name: &str, runs: &[(f64, f64)]) -> Panel {
+    Panel {
+        title: "each run's smallest robot–obstacle clearance".into(),
+        x_label: name.to_string(),
+        y_label: "minimum clearance (mm)".into(),
+        series: vec![Series::new(
+            "",
+            runs.iter().map(|(x, c)| (*x, c * 1e3)).collect(),
+            Style::Points,
+            2,
+        )],
+        y_include: Some((0.0, 0.0)),
+        ..Panel::default()
+    }
+}
+
 /// Success against each variable, and the failure reasons.
 pub fn figures(lines: &[RunLine]) -> Vec<Figure> {
+    // A varied sweep names each value's scenario `<name>@<key>=<value>`.
     let scenario = lines
         .first()
-        .map(|l| l.scenario.as_str())
+        .map(|l| l.scenario.split('@').next().unwrap_or(&l.scenario))
         .unwrap_or("sweep");
     let planner = lines.first().map(|l| l.planner.as_str()).unwrap_or("-");
     let mut per: BTreeMap<String, Vec<(f64, bool)>> = BTreeMap::new();
@@ -100,17 +125,24 @@ pub fn figures(lines: &[RunLine]) -> Vec<Figure> {
     let k = lines.iter().filter(|l| l.passed).count() as u64;
     let (lo, hi) = wilson(k, n);
     let mut out = Vec::new();
-    let panels: Vec<Panel> = per
-        .iter()
-        .filter(|(_, v)| v.len() == lines.len())
-        .map(|(name, runs)| success_panel(name, runs))
-        .collect();
+    let mut panels: Vec<Panel> = Vec::new();
+    for (name, runs) in per.iter().filter(|(_, v)| v.len() == lines.len()) {
+        panels.push(success_panel(name, runs));
+        let cl: Vec<(f64, f64)> = lines
+            .iter()
+            .zip(runs)
+            .filter_map(|(l, r)| l.min_clearance.map(|c| (r.0, c)))
+            .collect();
+        if !cl.is_empty() {
+            panels.push(clearance_panel(name, &cl));
+        }
+    }
     if !panels.is_empty() {
         let columns = if panels.len() > 1 { 2 } else { 1 };
         out.push(Figure {
             name: "sweep_success".into(),
             title: format!(
-                "{scenario} ({planner}): success {k}/{n} = {:.1}% (95% {:.1}–{:.1}%) against each variable",
+                "{scenario} ({planner}): {k}/{n} = {:.1}% pass (95% {:.1}–{:.1}%)",
                 100.0 * k as f64 / n.max(1) as f64,
                 100.0 * lo,
                 100.0 * hi
