@@ -51,6 +51,12 @@ enum Cmd {
         /// Run the scenario's task with this planner instead of its own.
         #[arg(long, value_parser = planners())]
         planner: Option<String>,
+        /// Serve the run live over the Foxglove WebSocket protocol on HOST:PORT.
+        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+        live: Option<String>,
+        /// With --live: simulated seconds per wall-clock second (0: unpaced).
+        #[arg(long, default_value_t = 1.0)]
+        rate: f64,
     },
     /// Print the robot model, or with --fk the world pose of every link per configuration.
     Model {
@@ -138,6 +144,21 @@ enum Cmd {
         /// Wall-clock limit per run in seconds.
         #[arg(long, default_value = "600", value_parser = parse::seconds)]
         max_wall: f64,
+        /// Repeat the runs for each value of a scenario key: KEY=FROM:TO:STEP or KEY=V1,V2,...
+        /// (e.g. perception.latency=0:0.8:0.1).
+        #[arg(long)]
+        vary: Option<String>,
+        /// Also draw the sweep's figures (PNG and SVG) into this folder.
+        #[arg(long, value_name = "DIR")]
+        report: Option<PathBuf>,
+    },
+    /// Draw the figures of a run's MCAP log or of a sweep's result lines (PNG and SVG).
+    Report {
+        /// An MCAP log or a sweep's JSON lines (`sweep --json`).
+        input: PathBuf,
+        /// Folder for the figures (default: reports/<input name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Merge sweep result files (JSON lines of `sweep --json`, e.g. one per shard) into the
     /// report one unsharded sweep gives. Exit 0 every run passed, 1 one failed or was
@@ -180,6 +201,8 @@ fn main() -> ExitCode {
             no_record,
             max_wall,
             planner,
+            live,
+            rate,
         } => trilimb::cli::run(&trilimb::cli::RunArgs {
             scenario,
             seed,
@@ -189,6 +212,8 @@ fn main() -> ExitCode {
             command_line: command_line(),
             max_wall,
             planner,
+            live,
+            rate,
         }),
         Cmd::Suite {
             dir,
@@ -216,6 +241,8 @@ fn main() -> ExitCode {
             json,
             record,
             max_wall,
+            vary,
+            report,
         } => trilimb::cli::sweep(&trilimb::cli::SweepArgs {
             scenario,
             runs,
@@ -227,7 +254,10 @@ fn main() -> ExitCode {
             record,
             max_wall,
             command_line: command_line(),
+            vary,
+            report,
         }),
+        Cmd::Report { input, out } => trilimb::report::cli(&input, out.as_deref()),
         Cmd::Merge { results, json } => trilimb::cli::merge(&results, json),
         Cmd::Inspect { log, json } => trilimb::cli::inspect(&log, json),
         Cmd::Model { model, fk } => trilimb::cli::model(&model, fk.as_deref()),

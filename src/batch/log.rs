@@ -71,6 +71,11 @@ impl LogSink {
         self.stop.clone()
     }
 
+    /// The recorder inside (to serve the run live as well).
+    pub fn recorder_mut(&mut self) -> Option<&mut Recorder> {
+        self.recorder.as_mut()
+    }
+
     /// The log's final path.
     pub fn path(&self) -> &Path {
         &self.path

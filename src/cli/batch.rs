@@ -131,6 +131,10 @@ pub struct SweepArgs {
     pub record: RecordMode,
     pub max_wall: f64,
     pub command_line: String,
+    /// `--vary KEY=FROM:TO:STEP`: the runs for each value of a scenario key.
+    pub vary: Option<String>,
+    /// `--report DIR`: the sweep's figures.
+    pub report: Option<PathBuf>,
 }
 
 /// The exit code of a sweep's or merge's lines, with the messages for what did not finish.
@@ -196,7 +200,7 @@ pub fn sweep(args: &SweepArgs) -> u8 {
     };
     let out = Mutex::new(Out::default());
     let json = args.json;
-    let lines = crate::batch::sweep::run_sweep(&model, &sc, &opts, &|l| {
+    let on_line = |l: &RunLine| {
         if json {
             let mut o = out.lock().unwrap_or_else(|p| p.into_inner());
             o.line(&serde_json::to_string(l).unwrap_or_default());
@@ -205,7 +209,28 @@ pub fn sweep(args: &SweepArgs) -> u8 {
                 stop.store(true, Ordering::SeqCst);
             }
         }
-    });
+    };
+    let lines = match &args.vary {
+        None => crate::batch::sweep::run_sweep(&model, &sc, &opts, &on_line),
+        Some(spec) => {
+            match crate::vary::parse(spec).and_then(|v| crate::vary::run(&model, &sc, &v, &opts)) {
+                Ok(l) => {
+                    l.iter().for_each(on_line);
+                    l
+                }
+                Err(e) => {
+                    say!("error: bad input: {e}");
+                    return EXIT_BAD_INPUT;
+                }
+            }
+        }
+    };
+    if let Some(dir) = &args.report {
+        if let Err(e) = crate::report::print_written(crate::report::sweep_report(&lines, dir)) {
+            say!("error: {e}");
+            return EXIT_WRITE_ERROR;
+        }
+    }
     let mut out = out.into_inner().unwrap_or_else(|p| p.into_inner());
     let report = crate::batch::sweep::report(&lines);
     if json {

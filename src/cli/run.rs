@@ -21,6 +21,9 @@ pub struct RunArgs {
     pub max_wall: f64,
     /// Run with this planner instead of the scenario's.
     pub planner: Option<String>,
+    /// Serve the run live on HOST:PORT (`--live`), paced at `rate` × real time.
+    pub live: Option<String>,
+    pub rate: f64,
 }
 
 /// `[ok]` or `[FAIL]`, padded so that the names after it line up.
@@ -66,6 +69,26 @@ pub fn run(args: &RunArgs) -> u8 {
             }
         }
     }
+    // The live view: on the log's recorder, or on one of its own without a file.
+    let mut bare = None;
+    let operator = match &args.live {
+        Some(addr) => {
+            let rec = match sink.as_mut().and_then(|s| s.recorder_mut()) {
+                Some(r) => r,
+                None => bare.insert(crate::record::Recorder::without_file(
+                    args.command_line.clone(),
+                )),
+            };
+            match crate::record::live::serve(rec, addr, args.rate) {
+                Ok(inbox) => Some(inbox),
+                Err(e) => {
+                    say!("error: bad input: {e}");
+                    return EXIT_BAD_INPUT;
+                }
+            }
+        }
+        None => None,
+    };
     if args.progress {
         say!(
             "trilimb {}: scenario '{}' (seed {seed_used}), {} s at dt {} s, {} Hz control",
@@ -81,11 +104,12 @@ pub fn run(args: &RunArgs) -> u8 {
         progress: args.progress,
         stop: Some(sink.as_ref().map_or_else(stop_flag, |s| s.stop_flag())),
         max_wall: Some(budget),
-        ..RunOptions::default()
+        operator,
     };
-    let observer: &mut dyn RunObserver = match sink.as_mut() {
-        Some(s) => s,
-        None => &mut NoObserver,
+    let observer: &mut dyn RunObserver = match (sink.as_mut(), bare.as_mut()) {
+        (Some(s), _) => s,
+        (None, Some(r)) => r,
+        (None, None) => &mut NoObserver,
     };
     let r = run_observed(&model, &sc, &opts, observer);
     // A log that could not be written stopped the run: that is the outcome to report.

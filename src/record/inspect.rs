@@ -115,6 +115,8 @@ pub fn inspect_bytes(file: &str, bytes: &[u8]) -> Result<InspectReport, String> 
     let mut verdict = None;
     let mut messages = 0u64;
     let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
+    // Each schema's encoding and data, to decode the verdict with.
+    let mut full: BTreeMap<u16, (String, Vec<u8>)> = BTreeMap::new();
     let mut known: BTreeMap<u16, (String, String, u16)> = BTreeMap::new();
     let on_message = |per: &mut BTreeMap<u16, ChannelReport>,
                       known: &BTreeMap<u16, (String, String, u16)>,
@@ -155,7 +157,8 @@ pub fn inspect_bytes(file: &str, bytes: &[u8]) -> Result<InspectReport, String> 
             }
             Ok(mcap::sans_io::LinearReadEvent::Record { data, opcode }) => {
                 match mcap::parse_record(opcode, data) {
-                    Ok(mcap::records::Record::Schema { header, .. }) => {
+                    Ok(mcap::records::Record::Schema { header, data }) => {
+                        full.insert(header.id, (header.encoding.clone(), data.to_vec()));
                         schemas.insert(header.id, header.name);
                     }
                     Ok(mcap::records::Record::Channel(c)) => {
@@ -171,7 +174,15 @@ pub fn inspect_bytes(file: &str, bytes: &[u8]) -> Result<InspectReport, String> 
                             header.log_time,
                         );
                         if topic.as_deref() == Some(super::topic::VERDICT) {
-                            verdict = serde_json::from_slice(&data).ok();
+                            // Decoded with the channel's own schema, as a client does.
+                            verdict = known
+                                .get(&header.channel_id)
+                                .and_then(|(_, _, sid)| {
+                                    let (enc, bytes) = full.get(sid)?;
+                                    let name = schemas.get(sid)?;
+                                    super::decode::descriptor(name, enc, bytes).ok()
+                                })
+                                .and_then(|d| super::decode::to_json(&d, &data).ok());
                         }
                     }
                     Ok(_) => {}
