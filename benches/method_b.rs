@@ -36,7 +36,9 @@ fn bench(c: &mut Criterion) {
         Vector3::from(mv.target),
         -Vector3::x(),
     );
-    let p = sc.task.two_grade.unwrap_or_default();
+    let p = trilimb::plan::config::PlannerConfig::of(&sc)
+        .unwrap()
+        .two_grade;
     let mut g = c.benchmark_group("method_b");
     g.sample_size(20);
     let mut seed = 0u64;

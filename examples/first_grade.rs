@@ -31,7 +31,9 @@ fn main() {
         -Vector3::x()
     };
     let mp = MoveProblem::standing(&model, &checker, &env, base, q, limb, target, normal);
-    let p = sc.task.two_grade.unwrap_or_default();
+    let p = trilimb::plan::config::PlannerConfig::of(&sc)
+        .unwrap()
+        .two_grade;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(sc.seed);
     let t0 = std::time::Instant::now();
     let fg = first_grade(&mp, &p, &mut rng);

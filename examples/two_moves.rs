@@ -70,7 +70,9 @@ fn main() {
     let planes = sim.surfaces().iter().map(|s| (s.normal, s.point)).collect();
     let env = Environment::new(planes, vec![]);
     let checker = Checker::new(&model);
-    let p = sc.task.two_grade.unwrap_or_default();
+    let p = trilimb::plan::config::PlannerConfig::of(&sc)
+        .unwrap()
+        .two_grade;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(sc.seed);
     let nx = -Vector3::x();
     let mp = MoveProblem::standing(&model, &checker, &env, base, q, 0, ta, nx);

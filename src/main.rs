@@ -257,7 +257,7 @@ fn main() -> ExitCode {
             vary,
             report,
         }),
-        Cmd::Report { input, out } => trilimb::report::cli(&input, out.as_deref()),
+        Cmd::Report { input, out } => trilimb::cli::report::report(&input, out.as_deref()),
         Cmd::Merge { results, json } => trilimb::cli::merge(&results, json),
         Cmd::Inspect { log, json } => trilimb::cli::inspect(&log, json),
         Cmd::Model { model, fk } => trilimb::cli::model(&model, fk.as_deref()),

@@ -95,7 +95,6 @@ pub fn variant(sc: &Scenario, key: &str, value: f64) -> Result<Scenario, String>
     let text = toml::to_string(&doc).map_err(|e| e.to_string())?;
     let mut out =
         Scenario::parse(&sc.path, text).map_err(|e| format!("--vary {key}={value}: {e}"))?;
-    out.compliance_rules = sc.compliance_rules.clone();
     out.name = format!("{}@{key}={value}", sc.name);
     Ok(out)
 }

@@ -182,9 +182,14 @@ fn toml_errors_name_the_line_the_step_and_the_key() {
         let at = text.match_indices(needle).nth(nth).unwrap().0;
         text[..at].matches('\n').count() + 1
     };
-    let err = |text: String| match trilimb::scenario::Scenario::parse(Path::new("x.toml"), text) {
-        Err(trilimb::error::Error::BadInput(b)) => b,
-        other => panic!("not bad input: {:?}", other.map(|s| s.name)),
+    // The scenario, then the planner's parameter tables (`plan::config`) it names.
+    let err = |text: String| {
+        let r = trilimb::scenario::Scenario::parse(Path::new("x.toml"), text)
+            .and_then(|sc| trilimb::plan::config::PlannerConfig::of(&sc).map(|_| sc));
+        match r {
+            Err(trilimb::error::Error::BadInput(b)) => b,
+            other => panic!("not bad input: {:?}", other.map(|s| s.name)),
+        }
     };
     // The wrong type in step 1 (0-based): its line and key.
     let e = err(steps.clone());

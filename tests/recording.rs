@@ -333,9 +333,17 @@ fn a_ga_run_records_its_generations_and_planned_cup_paths() {
     let gens = on(&msgs, "/planner");
     let paths = on(&msgs, "/plan/cup_path").len();
     assert_eq!(gens.len(), 30 * paths, "30 generations per planned phase");
-    assert!(gens
-        .iter()
-        .all(|g| g["best"].as_f64().unwrap() >= g["mean"].as_f64().unwrap()));
+    // The elitist model (the plain GA never abandons it): within a phase the recorded best
+    // fitness never falls from one generation to the next, and it rises somewhere.
+    let f = |g: &serde_json::Value, k: &str| g[k].as_f64().unwrap();
+    let mut rose = false;
+    for w in gens.windows(2) {
+        if f(&w[0], "phase") == f(&w[1], "phase") {
+            assert!(f(&w[1], "best") >= f(&w[0], "best") - 1e-12, "{w:?}");
+            rose |= f(&w[1], "best") > f(&w[0], "best");
+        }
+    }
+    assert!(rose, "the best fitness never improved");
     // The last planned cup path is in the scene.
     assert!(on(&msgs, "/scene").iter().any(|s| s["entities"]
         .as_array()

@@ -161,7 +161,18 @@ fn the_plain_progressive_ga_does_not_avoid_the_obstacle() {
     let sc = Scenario::parse(&path, text).unwrap();
     let model = RobotModel::load(&sc.model_path).unwrap();
     let r = run(&model, &sc, &RunOptions::default());
-    assert!(!r.verdict.passed());
+    // It ran to a verdict (no blow-up, no timeout) and failed for what it did: the cup never
+    // reached the target, and the stance cups were lost as the limb drove on past the ball.
+    assert_eq!(r.verdict.status, Status::Fail);
+    let failed: Vec<&str> = r
+        .verdict
+        .criteria
+        .iter()
+        .filter(|c| !c.passed)
+        .map(|c| c.name.as_str())
+        .collect();
+    assert!(failed.contains(&"cup_reaches[a]"), "{failed:?}");
+    assert!(!r.metrics.cups_lost.is_empty(), "{failed:?}");
 }
 
 #[test]

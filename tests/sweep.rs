@@ -211,7 +211,7 @@ fn the_bundled_reach_dynamic_sweep_keeps_the_success_rate_the_readme_claims() {
     let runs = lines(&out);
     assert_eq!(code, expected_code(&runs), "{err}");
     let passed = runs.iter().filter(|r| r["passed"] == true).count();
-    assert!(passed as f64 / 20.0 >= 0.839, "{passed}/20 passed:\n{err}");
+    assert_eq!(passed, 20, "{passed}/20 passed:\n{err}");
     let _ = std::fs::remove_dir_all(&d);
 }
 

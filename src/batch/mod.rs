@@ -10,6 +10,7 @@ pub mod sweep;
 
 use crate::error::{BadInput, Result};
 use crate::model::RobotModel;
+use crate::plan::config::PlannerConfig;
 use crate::scenario::Scenario;
 use std::path::{Path, PathBuf};
 
@@ -29,6 +30,7 @@ pub fn load(path: &Path) -> Result<(Scenario, RobotModel)> {
     let sc = Scenario::load(path)?;
     let model = RobotModel::load(&sc.model_path)?;
     sc.check_model(&model)?;
+    PlannerConfig::of(&sc)?.check_model(&sc, &model)?;
     Ok((sc, model))
 }
 
@@ -74,7 +76,7 @@ pub fn input_files(sc: &Scenario, model: &RobotModel) -> Vec<PathBuf> {
 /// of different inputs that share a scenario name.
 pub fn inputs_digest(sc: &Scenario, model: &RobotModel) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let rules = format!("{:?}", sc.compliance_rules);
+    let rules = format!("{:?}", PlannerConfig::of(sc).ok().and_then(|c| c.rules));
     for part in [
         sc.text.as_str(),
         model.sidecar_text.as_str(),

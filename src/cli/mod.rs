@@ -17,6 +17,7 @@ macro_rules! say {
 
 mod batch;
 mod model;
+pub mod report;
 mod run;
 
 pub use batch::{compare, merge, suite, sweep, SuiteArgs, SweepArgs};

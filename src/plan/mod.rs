@@ -6,8 +6,10 @@
 
 pub mod climb_replan;
 pub mod compliance;
+pub mod config;
 pub mod event;
 pub mod ga;
+pub mod param;
 pub mod progressive_ga;
 pub mod reach;
 pub mod rrt_connect;

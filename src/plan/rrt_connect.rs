@@ -20,38 +20,26 @@ use super::{
 use crate::kin;
 use crate::kin::check::KnownObstacle;
 use crate::model::RobotModel;
+use crate::plan::param::{declare_params, ABOVE_ZERO};
+use crate::scenario::limits;
 use nalgebra::{Isometry3, Point3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-/// Parameters of RRT-Connect (scenario `[task.rrt]`).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RrtParams {
-    /// Tree extensions before the search gives up.
-    pub max_iterations: usize,
-    /// rad: the largest joint step of one extension.
-    pub step: f64,
-    /// rad: edges are checked at this joint resolution.
-    pub resolution: f64,
-    /// Random shortcut attempts on the found path.
-    pub shortcut_iterations: usize,
-    /// m the limb keeps from every known obstacle.
-    pub clearance: f64,
-    /// rad/s: peak joint speed of the executed path (as Method A).
-    pub exec_speed: f64,
-}
-
-impl Default for RrtParams {
-    fn default() -> Self {
-        RrtParams {
-            max_iterations: 20_000,
-            step: 0.1,
-            resolution: 0.02,
-            shortcut_iterations: 200,
-            clearance: 0.01,
-            exec_speed: 0.25,
-        }
+declare_params! {
+    /// Parameters of RRT-Connect (scenario `[task.rrt]`).
+    pub struct RrtParams {
+        /// Tree extensions before the search gives up.
+        max_iterations: usize = 20_000, from 1, to limits::RRT_ITERATIONS;
+        /// rad: the largest joint step of one extension.
+        step: f64 = 0.1, from ABOVE_ZERO, to 10.0;
+        /// rad: edges are checked at this joint resolution.
+        resolution: f64 = 0.02, from ABOVE_ZERO, to 10.0;
+        /// Random shortcut attempts on the found path.
+        shortcut_iterations: usize = 200, from 0, to limits::RRT_ITERATIONS;
+        /// m the limb keeps from every known obstacle.
+        clearance: f64 = 0.01, from 0.0, to 1.0;
+        /// rad/s: peak joint speed of the executed path (as Method A).
+        exec_speed: f64 = 0.25, from ABOVE_ZERO, to 10.0;
     }
 }
 
@@ -341,30 +329,7 @@ impl Planner for RrtConnect {
     }
 
     fn params(&self) -> Vec<Param> {
-        let p = self.params;
-        vec![
-            Param {
-                name: "max_iterations",
-                value: p.max_iterations as f64,
-                min: 1.0,
-                max: 1e7,
-                doc: "tree extensions before giving up",
-            },
-            Param {
-                name: "step",
-                value: p.step,
-                min: 1e-3,
-                max: 1.0,
-                doc: "rad, largest joint step of one extension",
-            },
-            Param {
-                name: "clearance",
-                value: p.clearance,
-                min: 0.0,
-                max: 0.5,
-                doc: "m kept from known obstacles",
-            },
-        ]
+        self.params.declared()
     }
 
     /// Checks the target is within the limb's reach; a newly perceived obstacle makes it

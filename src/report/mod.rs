@@ -72,33 +72,6 @@ pub fn print_written(r: Result<Vec<PathBuf>, String>) -> Result<(), String> {
     Ok(())
 }
 
-/// `trilimb report INPUT [--out DIR]`: 0 when the figures are written, 2 when the input is
-/// not a log or sweep output (or holds nothing to draw), 1 when they cannot be written.
-pub fn cli(input: &Path, out: Option<&Path>) -> u8 {
-    let dir = out.map(Path::to_path_buf).unwrap_or_else(|| {
-        PathBuf::from("reports").join(
-            input
-                .file_stem()
-                .map(|s| s.to_string_lossy().to_string())
-                .unwrap_or_else(|| "report".into()),
-        )
-    });
-    match report(input, &dir) {
-        Ok(files) => {
-            for f in files {
-                println!("{}", f.display());
-            }
-            0
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            match e {
-                ReportError::BadInput(_) => crate::cli::EXIT_BAD_INPUT,
-                ReportError::Write(_) => 1,
-            }
-        }
-    }
-}
 
 /// A sweep, or with `vary` (`KEY=FROM:TO:STEP`) the sweep for each value of a key.
 pub fn vary_or_sweep(

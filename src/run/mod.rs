@@ -15,11 +15,12 @@ pub use observe::{
     ClearanceReading, CupReading, NoObserver, ObstacleReading, RunObserver, Snapshot, SurfaceInfo,
     WorldInfo,
 };
-pub use planner::{make_planner, planner_kind};
+pub use planner::make_planner;
 
 use crate::exec::{self, CupCommand, ExecConfig, Executor};
 use crate::kin::check::{Checker, Environment};
 use crate::model::RobotModel;
+use crate::plan::config::PlannerConfig;
 use crate::plan::{CupView, Observation, Planner, Problem, Status as PlanStatus, Termination};
 use crate::scenario::Scenario;
 use crate::sim::{JointReading, Sim, SimCommand};
@@ -193,8 +194,9 @@ pub fn run_observed(
 
 impl<'m> RunState<'m> {
     fn new(model: &'m RobotModel, sc: Scenario, seed: u64) -> Result<RunState<'m>, String> {
+        let cfg = PlannerConfig::of(&sc).map_err(|e| e.to_string())?;
         let sim = Sim::new(model, &sc);
-        let planner = make_planner(model, &sc, seed)?;
+        let planner = make_planner(model, &sc, &cfg, seed)?;
         let planes: Vec<_> = sim.surfaces().iter().map(|s| (s.normal, s.point)).collect();
         let up = -Vector3::from(sc.world.gravity).normalize();
         let up = if up.iter().all(|v| v.is_finite()) {

@@ -2,6 +2,7 @@
 
 use crate::model::RobotModel;
 use crate::plan::climb_replan::Avoidance;
+use crate::plan::config::PlannerConfig;
 use crate::plan::progressive_ga::ProgressiveGa;
 use crate::plan::reach::ReachTask;
 use crate::plan::rrt_connect::RrtConnect;
@@ -11,17 +12,12 @@ use crate::plan::{Planner, PlannerKind};
 use crate::scenario::Scenario;
 use nalgebra::Vector3;
 
-/// The planner kind a scenario names (validation admits only known names).
-pub fn planner_kind(sc: &Scenario) -> Result<PlannerKind, String> {
-    PlannerKind::from_name(&sc.task.planner)
-        .ok_or_else(|| format!("unknown planner '{}'", sc.task.planner))
-}
-
-/// The planner a scenario names, seeded with `seed`. Err: a limb the model does not have,
-/// or a task the planner cannot take.
+/// The planner a scenario names, with the parameters of `cfg`, seeded with `seed`. Err:
+/// a limb the model does not have, or a task the planner cannot take.
 pub fn make_planner(
     model: &RobotModel,
     sc: &Scenario,
+    cfg: &PlannerConfig,
     seed: u64,
 ) -> Result<Box<dyn Planner>, String> {
     let limb = |name: &str| {
@@ -29,7 +25,7 @@ pub fn make_planner(
             .limb_id(name)
             .ok_or_else(|| format!("the model has no limb '{name}'"))
     };
-    let kind = planner_kind(sc)?;
+    let kind = cfg.kind;
     let reach = match &sc.task.reach {
         Some(r) => Some(ReachTask {
             limb: limb(&r.limb)?,
@@ -41,23 +37,16 @@ pub fn make_planner(
         }),
         None => None,
     };
-    let ga = sc.task.ga.unwrap_or_default();
+    let ga = cfg.ga;
     match (kind, reach) {
         (PlannerKind::Script, _) => Ok(Box::new(ScriptPlanner::new(model, sc.task.step.clone())?)),
         (PlannerKind::ProgressiveGa, Some(task)) => {
             Ok(Box::new(ProgressiveGa::new(task, ga, seed)))
         }
         (PlannerKind::Vsga, Some(task)) => Ok(Box::new(ProgressiveGa::variable_structure(
-            task,
-            ga,
-            sc.task.vsga.unwrap_or_default(),
-            seed,
+            task, ga, cfg.vsga, seed,
         ))),
-        (PlannerKind::RrtConnect, Some(task)) => Ok(Box::new(RrtConnect::new(
-            task,
-            sc.task.rrt.unwrap_or_default(),
-            seed,
-        ))),
+        (PlannerKind::RrtConnect, Some(task)) => Ok(Box::new(RrtConnect::new(task, cfg.rrt, seed))),
         (kind, None) => {
             let moves = sc
                 .task
@@ -81,13 +70,13 @@ pub fn make_planner(
                     "planner {kind} needs a [task.reach] or [[task.climb.move]] task"
                 ));
             }
-            let mut params = sc.task.two_grade.unwrap_or_default();
+            let mut params = cfg.two_grade;
             let avoidance = match kind {
-                PlannerKind::RrtConnect => Avoidance::Rrt(sc.task.rrt.unwrap_or_default()),
+                PlannerKind::RrtConnect => Avoidance::Rrt(cfg.rrt),
                 PlannerKind::ProgressiveGa => Avoidance::Ga { ga, vs: None },
                 PlannerKind::Vsga => Avoidance::Ga {
                     ga,
-                    vs: Some(sc.task.vsga.unwrap_or_default()),
+                    vs: Some(cfg.vsga),
                 },
                 _ => Avoidance::Compliance,
             };
@@ -102,7 +91,7 @@ pub fn make_planner(
             Ok(Box::new(TwoGrade::new(
                 moves,
                 params,
-                sc.compliance_rules.clone(),
+                cfg.rules.clone(),
                 seed,
             )))
         }

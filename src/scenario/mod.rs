@@ -320,21 +320,20 @@ pub struct TaskSpec {
     /// The reach task of the GA planners.
     #[serde(default)]
     pub reach: Option<ReachSpec>,
-    /// GA parameters (defaults in `plan::progressive_ga::GaParams`).
+    /// The planners' parameter tables (`[task.ga]`, `[task.vsga]`, `[task.rrt]`,
+    /// `[task.two_grade]`): their types belong to the planners, which parse and check them
+    /// (`plan::config`); here they are only known to exist.
     #[serde(default)]
-    pub ga: Option<crate::plan::progressive_ga::GaParams>,
-    /// Variable-structure GA rules and weights (defaults in `plan::progressive_ga::VsParams`).
+    pub ga: Option<toml::Value>,
     #[serde(default)]
-    pub vsga: Option<crate::plan::progressive_ga::VsParams>,
-    /// RRT-Connect parameters (defaults in `plan::rrt_connect::RrtParams`).
+    pub vsga: Option<toml::Value>,
     #[serde(default)]
-    pub rrt: Option<crate::plan::rrt_connect::RrtParams>,
+    pub rrt: Option<toml::Value>,
     /// The climb of the two-grade planner (Method B): cups to put on steel surfaces.
     #[serde(default)]
     pub climb: Option<ClimbSpec>,
-    /// Two-grade parameters (defaults in `plan::two_grade::TwoGradeParams`).
     #[serde(default)]
-    pub two_grade: Option<crate::plan::two_grade::TwoGradeParams>,
+    pub two_grade: Option<toml::Value>,
     /// The second grade's fuzzy rule base.
     #[serde(default)]
     pub compliance: Option<ComplianceSpec>,
@@ -661,8 +660,6 @@ pub struct Scenario {
     pub task: TaskSpec,
     pub obstacles: Vec<ObstacleSpec>,
     pub criteria: Criteria,
-    /// The fuzzy rule base of `[task.compliance]`, read by [`Scenario::load`].
-    pub compliance_rules: Option<crate::plan::compliance::RuleBase>,
     pub randomize: Option<RandomizeSpec>,
 }
 
@@ -840,7 +837,6 @@ impl Scenario {
                 format!("model file {} does not exist", sc.model_path.display()),
             ));
         }
-        let mut sc = sc;
         if let Some(c) = &sc.task.compliance {
             let rules = path.parent().unwrap_or(Path::new(".")).join(&c.rules);
             if !rules.is_file() {
@@ -853,18 +849,6 @@ impl Scenario {
                     format!("rule file {} does not exist", rules.display()),
                 ));
             }
-            let rb = crate::plan::compliance::RuleBase::load(&rules).map_err(|e| {
-                let v = Validator {
-                    path,
-                    text: &sc.text,
-                };
-                let inner = match e {
-                    crate::error::Error::BadInput(b) => b.to_string(),
-                    other => other.to_string(),
-                };
-                v.bad("task.compliance.rules", inner)
-            })?;
-            sc.compliance_rules = Some(rb);
         }
         Ok(sc)
     }
@@ -891,16 +875,13 @@ impl Scenario {
             task: f.task,
             obstacles: f.obstacle,
             criteria: f.criteria.unwrap_or_default(),
-            compliance_rules: None,
             randomize: f.randomize,
             text,
         })
     }
 
     /// Checks the scenario against the robot model it names: every limb it names is one
-    /// of the model's, and each bar of the rule file (`bars`, link-name suffixes) names a
-    /// link of every limb that carries contact spheres (a bar without spheres would feel no
-    /// obstacle, and its rules would never fire).
+    /// of the model's (the rule file's bars are checked by `plan::config`).
     pub fn check_model(&self, model: &crate::model::RobotModel) -> Result<()> {
         let v = Validator {
             path: &self.path,
@@ -915,34 +896,6 @@ impl Scenario {
                         model.sidecar_path.display()
                     ),
                 ));
-            }
-        }
-        if let (Some(c), Some(rules)) = (&self.task.compliance, &self.compliance_rules) {
-            let file = self.path.parent().unwrap_or(Path::new(".")).join(&c.rules);
-            for (i, bar) in rules.bars.iter().enumerate() {
-                for limb in &model.limbs {
-                    let name = format!("{}_{bar}", limb.name);
-                    let Some(link) = model.link_id(&name) else {
-                        return Err(v.bad(
-                            "task.compliance.rules",
-                            format!(
-                                "{}: bars[{i}]: '{bar}' names link '{name}', which is not in the model {}",
-                                file.display(),
-                                model.urdf_path.display()
-                            ),
-                        ));
-                    };
-                    if !model.contact_spheres.iter().any(|s| s.link == link) {
-                        return Err(v.bad(
-                            "task.compliance.rules",
-                            format!(
-                                "{}: bars[{i}]: link '{name}' carries no contact spheres (sidecar [[bar]] of {})",
-                                file.display(),
-                                model.sidecar_path.display()
-                            ),
-                        ));
-                    }
-                }
             }
         }
         Ok(())
@@ -968,14 +921,22 @@ fn num(v: f64) -> String {
     }
 }
 
-struct Validator<'a> {
+/// Checks of a scenario's values, each error naming the file, the key and its line.
+pub struct Validator<'a> {
     path: &'a Path,
     text: &'a str,
 }
 
+impl<'a> Validator<'a> {
+    /// The checks of `text`, read from `path`.
+    pub fn new(path: &'a Path, text: &'a str) -> Validator<'a> {
+        Validator { path, text }
+    }
+}
+
 impl Validator<'_> {
     /// Bad input at `key`, with the line of the key when it can be found.
-    fn bad(&self, key: &str, problem: impl Into<String>) -> crate::error::Error {
+    pub fn bad(&self, key: &str, problem: impl Into<String>) -> crate::error::Error {
         let loc = match locate(self.text, key) {
             Some(l) => format!("line {l}: {key}"),
             None => key.to_string(),
@@ -983,14 +944,14 @@ impl Validator<'_> {
         BadInput::new(self.path, loc, problem).into()
     }
 
-    fn finite(&self, key: &str, v: f64) -> Result<()> {
+    pub fn finite(&self, key: &str, v: f64) -> Result<()> {
         if !v.is_finite() {
             return Err(self.bad(key, format!("must be a finite number, got {v}")));
         }
         Ok(())
     }
 
-    fn positive(&self, key: &str, v: f64) -> Result<()> {
+    pub fn positive(&self, key: &str, v: f64) -> Result<()> {
         self.finite(key, v)?;
         if v <= 0.0 {
             return Err(self.bad(key, format!("must be > 0, got {}", num(v))));
@@ -998,7 +959,7 @@ impl Validator<'_> {
         Ok(())
     }
 
-    fn non_negative(&self, key: &str, v: f64) -> Result<()> {
+    pub fn non_negative(&self, key: &str, v: f64) -> Result<()> {
         self.finite(key, v)?;
         if v < 0.0 {
             return Err(self.bad(key, format!("must be >= 0, got {}", num(v))));
@@ -1007,7 +968,7 @@ impl Validator<'_> {
     }
 
     /// A finite number in `[lo, hi]`.
-    fn within(&self, key: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
+    pub fn within(&self, key: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
         self.finite(key, v)?;
         if v < lo || v > hi {
             return Err(self.bad(
@@ -1019,7 +980,7 @@ impl Validator<'_> {
     }
 
     /// A count in `1..=max` (every count has an upper bound: a count is memory and time).
-    fn count(&self, key: &str, v: usize, max: usize) -> Result<()> {
+    pub fn count(&self, key: &str, v: usize, max: usize) -> Result<()> {
         if v == 0 || v > max {
             return Err(self.bad(key, format!("must be in 1..={max}, got {v}")));
         }
@@ -1027,7 +988,7 @@ impl Validator<'_> {
     }
 
     /// A list of at most `max` entries.
-    fn list(&self, key: &str, len: usize, max: usize) -> Result<()> {
+    pub fn list(&self, key: &str, len: usize, max: usize) -> Result<()> {
         if len > max {
             return Err(self.bad(key, format!("has {len} entries, at most {max} allowed")));
         }
@@ -1041,65 +1002,7 @@ impl Validator<'_> {
         Ok(())
     }
 
-    /// The parameter tables of the GA and RRT-Connect planners.
-    fn baseline_params(&self, f: &ScenarioFile) -> Result<()> {
-        if let Some(p) = &f.task.rrt {
-            self.count(
-                "task.rrt.max_iterations",
-                p.max_iterations,
-                limits::RRT_ITERATIONS,
-            )?;
-            if p.shortcut_iterations > limits::RRT_ITERATIONS {
-                return Err(self.bad(
-                    "task.rrt.shortcut_iterations",
-                    format!("must be at most {}", limits::RRT_ITERATIONS),
-                ));
-            }
-            for (k, v) in [
-                ("step", p.step),
-                ("resolution", p.resolution),
-                ("exec_speed", p.exec_speed),
-            ] {
-                self.positive(&format!("task.rrt.{k}"), v)?;
-            }
-            self.non_negative("task.rrt.clearance", p.clearance)?;
-        }
-        if let Some(v) = &f.task.vsga {
-            if v.oscillation_phases > limits::PHASES {
-                return Err(self.bad(
-                    "task.vsga.oscillation_phases",
-                    format!("must be at most {}", limits::PHASES),
-                ));
-            }
-        }
-        if let Some(g) = &f.task.ga {
-            for (k, v, max) in [
-                ("population", g.population, limits::POPULATION),
-                ("generations", g.generations, limits::GENERATIONS),
-                ("steps", g.steps, limits::GA_STEPS),
-                ("max_phases", g.max_phases, limits::PHASES),
-            ] {
-                self.count(&format!("task.ga.{k}"), v, max)?;
-            }
-            self.positive("task.ga.step_deg", g.step_deg)?;
-            self.positive("task.ga.follow_deg", g.follow_deg)?;
-            self.positive("task.ga.min_step_deg", g.min_step_deg)?;
-            self.positive("task.ga.exec_speed", g.exec_speed)?;
-            self.non_negative("task.ga.c_max", g.c_max)?;
-            for (k, v) in [("pc", g.pc), ("pm", g.pm)] {
-                self.finite(&format!("task.ga.{k}"), v)?;
-                if !(0.0..=1.0).contains(&v) {
-                    return Err(self.bad(
-                        &format!("task.ga.{k}"),
-                        format!("a probability must be in [0, 1], got {v}"),
-                    ));
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// The climb task and the two-grade parameters (every climb planner uses them).
+    /// The climb task (every climb planner uses it).
     fn climb(&self, f: &ScenarioFile) -> Result<()> {
         let c =
             f.task.climb.as_ref().ok_or_else(|| {
@@ -1113,84 +1016,6 @@ impl Validator<'_> {
             self.limb(&format!("task.climb.move[{i}].limb"), &m.limb)?;
             for (k, v) in m.target.iter().enumerate() {
                 self.finite(&format!("task.climb.move[{i}].target[{k}]"), *v)?;
-            }
-        }
-        if let Some(g) = &f.task.two_grade {
-            for (k, v, max) in [
-                ("population", g.population, limits::POPULATION),
-                ("generations", g.generations, limits::GENERATIONS),
-                (
-                    "inner_generations",
-                    g.inner_generations,
-                    limits::GENERATIONS,
-                ),
-                ("new_popu", g.new_popu, limits::POPULATION),
-            ] {
-                self.count(&format!("task.two_grade.{k}"), v, max)?;
-            }
-            for (k, v, max) in [
-                (
-                    "final_generations",
-                    g.final_generations,
-                    limits::GENERATIONS,
-                ),
-                ("attempts", g.attempts, limits::ATTEMPTS),
-            ] {
-                if v > max {
-                    let key = format!("task.two_grade.{k}");
-                    return Err(self.bad(&key, format!("must be at most {max}, got {v}")));
-                }
-            }
-            for (k, v) in [("pc", g.pc), ("pm", g.pm)] {
-                self.finite(&format!("task.two_grade.{k}"), v)?;
-                if !(0.0..=1.0).contains(&v) {
-                    return Err(self.bad(
-                        &format!("task.two_grade.{k}"),
-                        format!("a probability must be in [0, 1], got {v}"),
-                    ));
-                }
-            }
-            for (k, v) in [
-                ("exec_speed", g.exec_speed),
-                ("body_speed", g.body_speed),
-                ("check_dt", g.check_dt),
-                ("precision", g.precision),
-                ("peel_budget", g.peel_budget),
-                ("gravity", g.gravity),
-                ("attach_timeout", g.attach_timeout),
-                ("compliance_timeout", g.compliance_timeout),
-            ] {
-                self.positive(&format!("task.two_grade.{k}"), v)?;
-            }
-            for (k, v) in [
-                ("mutation_sigma", g.mutation_sigma),
-                ("c_max", g.c_max),
-                ("w_valid", g.w_valid),
-                ("w_collision", g.w_collision),
-                ("w_distance", g.w_distance),
-                ("w_balance", g.w_balance),
-                ("w_tilt", g.w_tilt),
-                ("body_range", g.body_range),
-                ("body_z_range", g.body_z_range),
-                ("body_angle_deg", g.body_angle_deg),
-                ("ankle_max_deg", g.ankle_max_deg),
-                ("min_knee_deg", g.min_knee_deg),
-                ("clearance", g.clearance),
-                ("lift", g.lift),
-                ("approach", g.approach),
-                ("standoff", g.standoff),
-                ("creep_after", g.creep_after),
-                ("creep_speed", g.creep_speed),
-                ("max_press", g.max_press),
-                ("settle", g.settle),
-                ("threat_clearance", g.threat_clearance),
-                ("stop_clearance", g.stop_clearance),
-                ("resume_clearance", g.resume_clearance),
-                ("resume_path_clearance", g.resume_path_clearance),
-                ("precision_tilt_deg", g.precision_tilt_deg),
-                ("max_tilt_deg", g.max_tilt_deg),
-            ] {
-                self.non_negative(&format!("task.two_grade.{k}"), v)?;
             }
         }
         Ok(())
@@ -1367,7 +1192,6 @@ impl Validator<'_> {
                 }
             }
             "progressive_ga" | "vsga" | "rrt_connect" => {
-                self.baseline_params(f)?;
                 if f.task.reach.is_none() && f.task.climb.is_some() {
                     self.climb(f)?;
                 } else {

@@ -77,58 +77,11 @@ impl Planner for ProgressiveGa {
     }
 
     fn params(&self) -> Vec<Param> {
-        let p = self.params;
-        vec![
-            Param {
-                name: "population",
-                value: p.population as f64,
-                min: 2.0,
-                max: 10_000.0,
-                doc: "individuals per generation",
-            },
-            Param {
-                name: "generations",
-                value: p.generations as f64,
-                min: 1.0,
-                max: 10_000.0,
-                doc: "generations per phase",
-            },
-            Param {
-                name: "steps",
-                value: p.steps as f64,
-                min: 1.0,
-                max: 1_000.0,
-                doc: "m, steps per individual (eq. 3)",
-            },
-            Param {
-                name: "step_deg",
-                value: p.step_deg,
-                min: 0.01,
-                max: 30.0,
-                doc: "ε, the step angle (deg)",
-            },
-            Param {
-                name: "pc",
-                value: p.pc,
-                min: 0.0,
-                max: 1.0,
-                doc: "crossover probability",
-            },
-            Param {
-                name: "pm",
-                value: p.pm,
-                min: 0.0,
-                max: 1.0,
-                doc: "mutation probability",
-            },
-            Param {
-                name: "c_max",
-                value: p.c_max,
-                min: 0.0,
-                max: 100.0,
-                doc: "C_max of eq. 4 (m)",
-            },
-        ]
+        let mut all = self.params.declared();
+        if let Some(vs) = &self.vs {
+            all.extend(vs.declared());
+        }
+        all
     }
 
     /// The goal must be in reach of the moving limb at all. A newly perceived obstacle

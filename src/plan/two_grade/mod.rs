@@ -385,51 +385,7 @@ impl Planner for TwoGrade {
     }
 
     fn params(&self) -> Vec<Param> {
-        let p = self.params;
-        vec![
-            Param {
-                name: "population",
-                value: p.population as f64,
-                min: 2.0,
-                max: 10_000.0,
-                doc: "individuals per generation",
-            },
-            Param {
-                name: "generations",
-                value: p.generations as f64,
-                min: 1.0,
-                max: 100_000.0,
-                doc: "generations overall (Step 6)",
-            },
-            Param {
-                name: "inner_generations",
-                value: p.inner_generations as f64,
-                min: 1.0,
-                max: 10_000.0,
-                doc: "at most this many per inner run (Step 4)",
-            },
-            Param {
-                name: "new_popu",
-                value: p.new_popu as f64,
-                min: 1.0,
-                max: 10_000.0,
-                doc: "size of NEW POPU (Steps 4-5)",
-            },
-            Param {
-                name: "compliance",
-                value: if p.compliance { 1.0 } else { 0.0 },
-                min: 0.0,
-                max: 1.0,
-                doc: "second grade on (1) or off (0)",
-            },
-            Param {
-                name: "threat_clearance",
-                value: p.threat_clearance,
-                min: 0.0,
-                max: 1.0,
-                doc: "m: the second grade switches on below this",
-            },
-        ]
+        self.params.declared()
     }
 
     /// Checks every move's target lies on a steel surface within the limb's reach. The
