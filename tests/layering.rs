@@ -46,12 +46,15 @@ fn code(text: &str) -> String {
         .join("\n")
 }
 
-/// Module → the modules it names (`crate::x` in a library file, `trilimb::x` in main).
-fn graph() -> (BTreeMap<String, BTreeSet<String>>, Vec<(PathBuf, String)>) {
+/// Module → the modules it names.
+type Graph = BTreeMap<String, BTreeSet<String>>;
+
+/// The graph (`crate::x` in a library file, `trilimb::x` in main) and each file's code.
+fn graph() -> (Graph, Vec<(PathBuf, String)>) {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     let mut files = Vec::new();
     rust_files(&src, &mut files);
-    let mut g: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    let mut g = Graph::new();
     let mut texts = Vec::new();
     for f in files {
         let Some(m) = module_of(&src, &f) else {

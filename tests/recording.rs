@@ -338,9 +338,9 @@ fn a_ga_run_records_its_generations_and_planned_cup_paths() {
     let f = |g: &serde_json::Value, k: &str| g[k].as_f64().unwrap();
     let mut rose = false;
     for w in gens.windows(2) {
-        if f(&w[0], "phase") == f(&w[1], "phase") {
-            assert!(f(&w[1], "best") >= f(&w[0], "best") - 1e-12, "{w:?}");
-            rose |= f(&w[1], "best") > f(&w[0], "best");
+        if f(w[0], "phase") == f(w[1], "phase") {
+            assert!(f(w[1], "best") >= f(w[0], "best") - 1e-12, "{w:?}");
+            rose |= f(w[1], "best") > f(w[0], "best");
         }
     }
     assert!(rose, "the best fitness never improved");

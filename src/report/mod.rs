@@ -72,7 +72,6 @@ pub fn print_written(r: Result<Vec<PathBuf>, String>) -> Result<(), String> {
     Ok(())
 }
 
-
 /// A sweep, or with `vary` (`KEY=FROM:TO:STEP`) the sweep for each value of a key.
 pub fn vary_or_sweep(
     model: &crate::model::RobotModel,
