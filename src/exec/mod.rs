@@ -423,6 +423,12 @@ impl Executor {
                         self.failed = Some(why);
                         0.0
                     }
+                    SwingControl::Replan => {
+                        // The limb holds where it is commanded; the planner is asked again.
+                        self.queue.clear();
+                        self.label = None;
+                        return true;
+                    }
                 };
                 let duration = state.path.duration();
                 if !first {

@@ -76,6 +76,14 @@ pub enum PlanEvent {
         millis: f64,
         duration: f64,
     },
+    /// Method B's phase 3 re-plans the goal: the limb returns its cup to where it stood, and
+    /// the first grade runs again with the obstacles known (`why`: the approach is blocked,
+    /// or no clear hand-back came within `replan_after` s).
+    GoalReplanned {
+        limb: String,
+        why: String,
+        obstacles: Vec<String>,
+    },
     /// A climb's cup holds: its move is done.
     MoveDone { limb: String },
     /// Every move of a climb is done.
@@ -168,6 +176,15 @@ impl std::fmt::Display for PlanEvent {
                 f,
                 "{planner}: the path ahead passes {:.1} mm from {}: re-planned from where the limb is ({waypoints} waypoints, {length:.2} rad, {millis:.1} ms, {duration:.1} s)",
                 ahead.max(0.0) * 1e3,
+                obstacles.join(", ")
+            ),
+            PlanEvent::GoalReplanned {
+                limb,
+                why,
+                obstacles,
+            } => write!(
+                f,
+                "phase 3 (first grade): the goal of cup {limb} is re-planned ({why}; {}): the cup returns to where it stood, the first grade runs again",
                 obstacles.join(", ")
             ),
             PlanEvent::MoveDone { limb } => {

@@ -224,6 +224,9 @@ pub enum SwingControl {
     Follow { rate: f64 },
     /// The swing cannot go on: the move fails, and why.
     Fail(String),
+    /// The swing's goal no longer holds: the executor drops this swing and the steps after
+    /// it and asks [`Planner::next`] again (the planner re-plans its goal).
+    Replan,
 }
 
 /// When a solve must stop: a time budget and an outside cancellation flag.

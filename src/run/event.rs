@@ -28,6 +28,14 @@ pub enum EventKind {
     Plan(PlanEvent),
     /// The executor started a step.
     Exec(ExecEvent),
+    /// A scheduled disturbance started (`on`) or ended on a robot link: force N, torque
+    /// N·m, world frame.
+    Disturbance {
+        link: String,
+        force: [f64; 3],
+        torque: [f64; 3],
+        on: bool,
+    },
 }
 
 impl std::fmt::Display for EventKind {
@@ -42,6 +50,19 @@ impl std::fmt::Display for EventKind {
             } => write!(f, "planner {planner}: {} ({detail})", status.name()),
             EventKind::Plan(e) => write!(f, "{e}"),
             EventKind::Exec(e) => write!(f, "{e}"),
+            EventKind::Disturbance {
+                link,
+                force,
+                torque,
+                on: true,
+            } => write!(
+                f,
+                "disturbance on {link}: force ({:.1}, {:.1}, {:.1}) N, torque ({:.2}, {:.2}, {:.2}) N·m",
+                force[0], force[1], force[2], torque[0], torque[1], torque[2]
+            ),
+            EventKind::Disturbance { link, on: false, .. } => {
+                write!(f, "disturbance on {link} ends")
+            }
         }
     }
 }

@@ -88,6 +88,9 @@ pub struct RunState<'m> {
     trajectory: Vec<Vec<f64>>,
     stopped: Option<Status>,
     up: Vector3<f64>,
+    /// The scenario's disturbances: link, first and last physics step (the force is on
+    /// from the first step to before the last).
+    disturbances: Vec<(usize, u64, u64)>,
 }
 
 /// Why a run ends before its duration.
@@ -195,6 +198,17 @@ pub fn run_observed(
 impl<'m> RunState<'m> {
     fn new(model: &'m RobotModel, sc: Scenario, seed: u64) -> Result<RunState<'m>, String> {
         let cfg = PlannerConfig::of(&sc).map_err(|e| e.to_string())?;
+        let steps = |t: f64| (t / sc.sim.dt).round() as u64;
+        let disturbances = sc
+            .disturbances
+            .iter()
+            .map(|d| {
+                let link = model
+                    .link_id(&d.link)
+                    .ok_or_else(|| format!("the model has no link '{}'", d.link))?;
+                Ok((link, steps(d.start), steps(d.start + d.duration)))
+            })
+            .collect::<Result<Vec<_>, String>>()?;
         let sim = Sim::new(model, &sc);
         let planner = make_planner(model, &sc, &cfg, seed)?;
         let planes: Vec<_> = sim.surfaces().iter().map(|s| (s.normal, s.point)).collect();
@@ -225,6 +239,7 @@ impl<'m> RunState<'m> {
             trajectory: Vec::new(),
             stopped: None,
             up,
+            disturbances,
         })
     }
 
@@ -500,8 +515,34 @@ impl<'m> RunState<'m> {
         }
     }
 
-    /// One physics step.
+    /// One physics step (the disturbances that start or end at it queued first).
     fn physics(&mut self) {
+        let step = self.sim.steps();
+        for (i, &(link, from, to)) in self.disturbances.iter().enumerate() {
+            let d = &self.sc.disturbances[i];
+            let on = step == from;
+            if on || step == to {
+                let (force, torque) = if on {
+                    (Vector3::from(d.force), Vector3::from(d.torque))
+                } else {
+                    (Vector3::zeros(), Vector3::zeros())
+                };
+                self.sim.queue(SimCommand::SetExternalForce {
+                    link,
+                    force,
+                    torque,
+                });
+                self.events.push(Event {
+                    time: self.sim.time(),
+                    kind: EventKind::Disturbance {
+                        link: d.link.clone(),
+                        force: d.force,
+                        torque: d.torque,
+                        on,
+                    },
+                });
+            }
+        }
         self.sim.step(self.model);
         for (time, e) in self.sim.take_events() {
             self.events.push(Event {

@@ -2,8 +2,11 @@
 //! obstacle schedule and the pass/fail criteria. Parsed strictly, validated, then
 //! immutable.
 
+mod disturbance;
 pub mod fixed;
 mod steps;
+
+pub use disturbance::DisturbanceSpec;
 
 use crate::error::{read_text, BadInput, Result};
 use serde::Deserialize;
@@ -67,6 +70,8 @@ pub mod limits {
     pub const PREDICTION_SAMPLES: usize = 100;
     /// kg, a dynamic obstacle's mass.
     pub const MASS: f64 = 1000.0;
+    /// N (and N·m) of a disturbance.
+    pub const FORCE: f64 = 1e5;
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -93,6 +98,8 @@ struct ScenarioFile {
     task: TaskSpec,
     #[serde(default)]
     obstacle: Vec<ObstacleSpec>,
+    #[serde(default)]
+    disturbance: Vec<DisturbanceSpec>,
     criteria: Option<Criteria>,
     #[serde(default)]
     randomize: Option<RandomizeSpec>,
@@ -659,6 +666,8 @@ pub struct Scenario {
     pub perception: PerceptionSpec,
     pub task: TaskSpec,
     pub obstacles: Vec<ObstacleSpec>,
+    /// Pushes on robot links, in the file's order.
+    pub disturbances: Vec<DisturbanceSpec>,
     pub criteria: Criteria,
     pub randomize: Option<RandomizeSpec>,
 }
@@ -874,6 +883,7 @@ impl Scenario {
             perception: f.perception,
             task: f.task,
             obstacles: f.obstacle,
+            disturbances: f.disturbance,
             criteria: f.criteria.unwrap_or_default(),
             randomize: f.randomize,
             text,
@@ -881,12 +891,25 @@ impl Scenario {
     }
 
     /// Checks the scenario against the robot model it names: every limb it names is one
-    /// of the model's (the rule file's bars are checked by `plan::config`).
+    /// of the model's, every disturbed link too (the rule file's bars are checked by
+    /// `plan::config`).
     pub fn check_model(&self, model: &crate::model::RobotModel) -> Result<()> {
         let v = Validator {
             path: &self.path,
             text: &self.text,
         };
+        for (i, d) in self.disturbances.iter().enumerate() {
+            if model.link_id(&d.link).is_none() {
+                return Err(v.bad(
+                    &format!("disturbance[{i}].link"),
+                    format!(
+                        "'{}' is not a link of the model {}",
+                        d.link,
+                        model.urdf_path.display()
+                    ),
+                ));
+            }
+        }
         for l in ["a", "b", "c"] {
             if model.limb_id(l).is_none() {
                 return Err(v.bad(
@@ -1185,6 +1208,31 @@ impl Validator<'_> {
         )?;
         self.list("task.step", f.task.step.len(), limits::LIST)?;
         self.list("obstacle", f.obstacle.len(), limits::LIST)?;
+        self.list("disturbance", f.disturbance.len(), limits::LIST)?;
+        for (i, d) in f.disturbance.iter().enumerate() {
+            let k = format!("disturbance[{i}]");
+            if d.link.trim().is_empty() {
+                return Err(self.bad(&format!("{k}.link"), "names no link"));
+            }
+            self.within(&format!("{k}.start"), d.start, 0.0, f.duration)?;
+            self.within(&format!("{k}.duration"), d.duration, f.sim.dt, f.duration)?;
+            for (j, v) in d.force.iter().enumerate() {
+                self.within(
+                    &format!("{k}.force[{j}]"),
+                    *v,
+                    -limits::FORCE,
+                    limits::FORCE,
+                )?;
+            }
+            for (j, v) in d.torque.iter().enumerate() {
+                self.within(
+                    &format!("{k}.torque[{j}]"),
+                    *v,
+                    -limits::FORCE,
+                    limits::FORCE,
+                )?;
+            }
+        }
         match f.task.planner.as_str() {
             "script" => {
                 if f.task.step.is_empty() {

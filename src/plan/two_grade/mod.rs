@@ -45,6 +45,7 @@ pub use params::{ClimbMove, TwoGradeParams};
 
 use super::climb_replan::Avoidance;
 use super::compliance::{Compliance, RuleBase};
+use super::spline::CubicSpline;
 use super::step::{Blend, BodyGoal, Creep, LimbPath, Step, SwingPath};
 use super::{
     ClimbPhase, Next, Param, PlanEvent, Planner, PlannerKind, Problem, Report, Solution, Status,
@@ -53,7 +54,7 @@ use super::{
 use crate::kin;
 use crate::kin::check::KnownObstacle;
 use motion::path_clearance;
-use nalgebra::Vector3;
+use nalgebra::{Point3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -104,6 +105,22 @@ pub struct TwoGrade {
     /// Compliance ticks executed.
     pub compliance_ticks: usize,
     pub objectives: Vec<Objective>,
+    /// Where the moving cup of the current move stood before it let go: the spline's
+    /// first two knots (standing, lifted) and the face and normal there.
+    home: Option<Home>,
+    /// Phase 3 asked to re-plan the goal: the next steps return the cup home.
+    retreat: bool,
+    /// Goal re-plans of the current move so far.
+    replans: usize,
+}
+
+/// Where a moving cup stood before its move, to return it there.
+#[derive(Debug, Clone)]
+struct Home {
+    knots: [Vec<f64>; 2],
+    face: Vector3<f64>,
+    ankle: Vector3<f64>,
+    normal: Vector3<f64>,
 }
 
 use super::GenerationStat;
@@ -130,6 +147,9 @@ impl TwoGrade {
             history: Vec::new(),
             compliance_ticks: 0,
             objectives: Vec::new(),
+            home: None,
+            retreat: false,
+            replans: 0,
         }
     }
 
@@ -295,9 +315,79 @@ impl TwoGrade {
             },
             Step::Wait { duration: p.settle },
         ];
+        let k = plan.spline.knots();
+        self.home = Some(Home {
+            knots: [k[0].clone(), k[1].clone()],
+            face: mp.start_ankle - mp.start_normal * model.cup_geom.face_offset,
+            ankle: mp.start_ankle,
+            normal: mp.start_normal,
+        });
         self.plan = Some(plan);
         self.grade2 = Grade2::default();
         Ok(steps)
+    }
+
+    /// The steps that take the moving cup back to where it stood (from where the limb is
+    /// commanded, through the lifted knot) and grip there again, before the first grade
+    /// re-plans the move with what is known now.
+    fn retreat_steps(&self, problem: &Problem) -> Option<Vec<Step>> {
+        let home = self.home.as_ref()?;
+        let p = self.params;
+        let limb = self.moves[self.index].limb;
+        let model = problem.model;
+        let w = model.limbs[limb].worm;
+        let here: Vec<f64> = w.iter().map(|&j| problem.targets[j]).collect();
+        // Down to `standoff` over where it stood, its rim clear, then the creep presses it
+        // on (as on the wall): the free cup hangs along the shank, tilted from the plate,
+        // and a rim that lands while the limb still moves pushes the stance cups off.
+        let r = [home.knots[0][0], home.knots[0][1], home.knots[0][2]];
+        let at = |h: f64| -> Option<Vec<f64>> {
+            let local = problem
+                .plan_base
+                .inverse_transform_point(&Point3::from(home.ankle + home.normal * h))
+                .coords;
+            Some(kin::leg_ik(model, limb, &local, &r).ok()?.to_vec())
+        };
+        let mut q = problem.targets.to_vec();
+        for (&j, v) in w.iter().zip(at(0.0)?) {
+            q[j] = v;
+        }
+        for &j in &model.limbs[limb].ankle {
+            q[j] = 0.0;
+        }
+        let axis = kin::cup_face(
+            model,
+            &kin::forward(model, &problem.plan_base, &q),
+            model.limbs[limb].cup_link,
+        )
+        .1;
+        let tilt = axis.dot(&-home.normal).clamp(-1.0, 1.0).acos();
+        let rim = model.cup_geom.radius * tilt.sin();
+        let standoff = p.standoff + rim;
+        let down = at(standoff)?;
+        let back = CubicSpline::paced(&[here, home.knots[1].clone(), down], p.exec_speed, 0.4);
+        Some(vec![
+            Step::Swing {
+                limb,
+                path: SwingPath::Joints(LimbPath::Spline(back)),
+                settle: None,
+                approach: None,
+            },
+            Step::Attach {
+                limb,
+                timeout: p.attach_timeout,
+                creep: Some(Creep {
+                    flush: home.ankle,
+                    normal: home.normal,
+                    standoff,
+                    after: p.creep_after,
+                    speed: p.creep_speed,
+                    max_press: p.max_press,
+                }),
+                target: Some(home.face),
+            },
+            Step::Wait { duration: p.settle },
+        ])
     }
 }
 
@@ -431,12 +521,23 @@ impl Planner for TwoGrade {
     }
 
     fn next(&mut self, problem: &Problem, termination: &Termination, report: &mut Report) -> Next {
+        if self.retreat {
+            // Phase 3 re-plans the goal: the cup goes home first; the move is planned
+            // again (stage Plan) once it holds there.
+            self.retreat = false;
+            self.stage = MoveStage::Plan;
+            return match self.retreat_steps(problem) {
+                Some(steps) => Next::Steps(steps),
+                None => Next::Failed("phase 3: no way back to where the cup stood".into()),
+            };
+        }
         if self.stage == MoveStage::Executing {
             let l = self.moves[self.index].limb;
             report.events.push(PlanEvent::MoveDone {
                 limb: problem.model.limbs[l].name.clone(),
             });
             self.index += 1;
+            self.replans = 0;
             self.stage = MoveStage::Plan;
         }
         if self.index >= self.moves.len() {

@@ -110,6 +110,13 @@ declare_params! {
         /// m the free cup keeps from the floor and the wall while the second grade bends the
         /// limb, and along the phase-3 spline until the bend has faded out.
         cup_clearance: f64 = 0.001, from 0.0, to 10.0;
+        /// s the second grade may stay on without a clear hand-back before phase 3
+        /// re-plans the goal (returns the cup to where it stood and runs the first grade
+        /// again with the obstacle known); at most `max_replans` times per move. Off by
+        /// default (0 re-plans): in the two-cup stance the returning cup lands tilted on
+        /// its sprung ankle and the stance cups peel (README, "Known problems").
+        replan_after: f64 = 3.0, from 0.0, to 3600.0;
+        max_replans: usize = 0, from 0, to 100;
         /// m a perceived obstacle moves before the path ahead is checked against it again
         /// (also one the swing was already taken past).
         recheck_distance: f64 = 0.005, from 0.0, to 100.0;

@@ -189,6 +189,22 @@ impl TwoGrade {
                 return SwingControl::Follow { rate: 0.0 };
             }
         }
+        // Phase 3 re-plans the goal when the second grade finds no clear way on: the cup
+        // returns to where it stood and the first grade runs again, the obstacle known.
+        if obs.time - self.grade2.since > p.replan_after && self.replans < p.max_replans {
+            self.replans += 1;
+            self.retreat = true;
+            report.events.push(PlanEvent::GoalReplanned {
+                limb: model.limbs[li].name.clone(),
+                why: format!(
+                    "no clear hand-back in {} s, {:.1} mm from the obstacle",
+                    p.replan_after,
+                    here * 1e3
+                ),
+                obstacles: names,
+            });
+            return SwingControl::Replan;
+        }
         if obs.time - self.grade2.since > p.compliance_timeout {
             return SwingControl::Fail(format!(
                 "second grade: no clear way on after {} s ({:.1} mm from the obstacle)",
