@@ -117,7 +117,7 @@ pub fn run(
             break;
         }
         if opts.progress {
-            eprintln!("{} = {v}:", vary.key);
+            say!("{} = {v}:", vary.key);
         }
         for mut l in run_sweep(model, s, opts, &|_| {}) {
             if let Some(o) = l.drawn.as_object_mut() {

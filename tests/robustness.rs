@@ -457,6 +457,41 @@ fn a_closed_standard_output_is_a_quiet_exit() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// `run`'s progress lines went through `eprintln!`, which panics when standard error is
+/// closed (`trilimb run ... 2>&-`): the run must end as it would with a terminal, its log
+/// whole.
+#[test]
+fn a_closed_standard_error_does_not_stop_a_run() {
+    let d = tmp("closed_stderr");
+    let sc = stand(&d, "s.toml", "s", 2.0);
+    let log = d.join("s.mcap");
+    let mut child = Command::new(bin())
+        .current_dir(&d)
+        .arg("run")
+        .arg(&sc)
+        .arg("--out")
+        .arg(&log)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The reader of standard error is gone before the first progress line.
+    drop(child.stderr.take());
+    let mut out = String::new();
+    child
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut out)
+        .unwrap();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(0), "{out}");
+    assert!(out.starts_with("PASS"), "{out}");
+    let msgs = common::decode_log(&std::fs::read(&log).unwrap());
+    assert_eq!(common::on(&msgs, "/verdict").len(), 1);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 /// Item 9: a SIGKILLed `sweep --json` lost every result: lines were written at the end.
 /// Each line is now written as soon as every earlier seed has finished.
 #[cfg(unix)]

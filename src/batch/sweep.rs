@@ -414,6 +414,75 @@ pub fn seed_list(seeds: &[u64]) -> String {
     parts.join(", ")
 }
 
+/// Equal-width bins of a drawn number in [`report`]'s table.
+pub const CATEGORY_BINS: usize = 3;
+
+/// (passed, runs) per category of the drawn values: each text (`obstacle_shape=box`) and
+/// truth value (`moving=true`) as it is, each number in [`CATEGORY_BINS`] equal-width bins
+/// of its observed range (`perception_latency in [0.100, 0.233)`), arrays by index; texts
+/// first (sorted), then each number's bins from low to high.
+pub fn categories(lines: &[RunLine]) -> Vec<(String, (u64, u64))> {
+    let mut text: BTreeMap<String, (u64, u64)> = BTreeMap::new();
+    let mut numbers: BTreeMap<String, Vec<(f64, bool)>> = BTreeMap::new();
+    for l in lines {
+        let Some(o) = l.drawn.as_object() else {
+            continue;
+        };
+        let mut count = |key: String| {
+            let e = text.entry(key).or_default();
+            e.0 += u64::from(l.passed);
+            e.1 += 1;
+        };
+        for (k, v) in o {
+            let leaves: Vec<(String, &serde_json::Value)> = match v {
+                serde_json::Value::Array(a) => a
+                    .iter()
+                    .enumerate()
+                    .map(|(i, x)| (format!("{k}[{i}]"), x))
+                    .collect(),
+                _ => vec![(k.clone(), v)],
+            };
+            // A list of texts (one shape per obstacle) counts each distinct text once.
+            let mut seen = std::collections::BTreeSet::new();
+            for (key, x) in leaves {
+                match x {
+                    serde_json::Value::String(t) if seen.insert(t.clone()) => {
+                        count(format!("{k}={t}"));
+                    }
+                    serde_json::Value::Bool(b) => count(format!("{key}={b}")),
+                    serde_json::Value::Number(n) => {
+                        if let Some(x) = n.as_f64() {
+                            numbers.entry(key).or_default().push((x, l.passed));
+                        }
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
+    let mut out: Vec<(String, (u64, u64))> = text.into_iter().collect();
+    for (key, v) in numbers {
+        let lo = v.iter().map(|r| r.0).fold(f64::INFINITY, f64::min);
+        let hi = v.iter().map(|r| r.0).fold(f64::NEG_INFINITY, f64::max);
+        if hi <= lo {
+            continue;
+        }
+        let w = (hi - lo) / CATEGORY_BINS as f64;
+        for b in 0..CATEGORY_BINS {
+            let (a, z) = (lo + b as f64 * w, lo + (b + 1) as f64 * w);
+            let last = b == CATEGORY_BINS - 1;
+            let inside = |x: f64| x >= a && (x < z || (last && x <= z));
+            let n = v.iter().filter(|r| inside(r.0)).count() as u64;
+            let k = v.iter().filter(|r| inside(r.0) && r.1).count() as u64;
+            if n > 0 {
+                let close = if last { ']' } else { ')' };
+                out.push((format!("{key} in [{a:.3}, {z:.3}{close}"), (k, n)));
+            }
+        }
+    }
+    out
+}
+
 /// The report of a set of run lines (sorted by seed first). Runs that ended as
 /// `interrupted` are listed apart and left out of every figure: they say nothing about the
 /// robot.
@@ -477,6 +546,20 @@ pub fn report(all: &[RunLine]) -> String {
         let _ = writeln!(s, "  failure reasons (runs):");
         for (r, c) in by_count {
             let _ = writeln!(s, "    {c:>5}  {r}");
+        }
+    }
+    let groups = categories(lines);
+    if !groups.is_empty() {
+        let _ = writeln!(s, "  success by drawn value (95% Wilson interval):");
+        for (what, (k, n)) in groups {
+            let (lo, hi) = wilson(k, n);
+            let _ = writeln!(
+                s,
+                "    {what:<36} {k:>4}/{n:<4} {:>5.1}%  ({:.1}%..{:.1}%)",
+                100.0 * k as f64 / n as f64,
+                100.0 * lo,
+                100.0 * hi
+            );
         }
     }
     let dist = |s: &mut String, what: &str, unit: &str, scale: f64, v: Vec<f64>| match quantiles(&v)

@@ -6,15 +6,6 @@
 //! report, standard output): the run stops when its log cannot be written. A closed
 //! standard output (`trilimb inspect LOG --json | head -1`) ends the output quietly.
 
-/// Writes a line to standard error, and nothing happens if it is closed (`eprintln!`
-/// would panic). Defined before the submodules, which use it.
-macro_rules! say {
-    ($($t:tt)*) => {{
-        use std::io::Write as _;
-        let _ = writeln!(std::io::stderr(), $($t)*);
-    }};
-}
-
 mod batch;
 mod model;
 pub mod report;

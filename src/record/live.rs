@@ -72,7 +72,7 @@ impl LiveOptions {
 pub fn serve(rec: &mut super::Recorder, addr: &str, rate: f64) -> Result<OperatorInbox, String> {
     let opts = LiveOptions::parse(addr, rate)?;
     let port = rec.serve_live(&opts)?;
-    eprintln!(
+    say!(
         "live: ws://{}:{port} (Foxglove WebSocket; publish JSON on {OPERATOR_TOPIC} or {CLICKED_POINT_TOPIC} to drop an obstacle), {}",
         opts.host,
         if opts.rate > 0.0 {
@@ -185,7 +185,7 @@ impl ServerListener for Operator {
                 }
             }
             Ok(None) => {}
-            Err(e) => eprintln!("live: ignored a message on {}: {e}", channel.topic),
+            Err(e) => say!("live: ignored a message on {}: {e}", channel.topic),
         }
     }
 }

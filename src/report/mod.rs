@@ -67,7 +67,7 @@ pub fn sweep_report(
 /// Prints the files written (stderr); passes an error on.
 pub fn print_written(r: Result<Vec<PathBuf>, String>) -> Result<(), String> {
     for f in r? {
-        eprintln!("figure: {}", f.display());
+        say!("figure: {}", f.display());
     }
     Ok(())
 }

@@ -179,7 +179,7 @@ pub fn run_observed(
             observer.tick(model, &state.snapshot(&r, &out));
             if opts.progress && step - last_progress >= (1.0 / state.sc.sim.dt) as u64 {
                 last_progress = step;
-                eprintln!(
+                say!(
                     "[{:7.3} s] {:5.1}% simulated",
                     state.sim.time(),
                     100.0 * step as f64 / total_steps as f64
@@ -593,7 +593,7 @@ impl<'m> RunState<'m> {
         let from = self.meter.reported_events();
         for e in &self.events[from..] {
             if progress {
-                eprintln!("[{:7.3} s] {}", e.time, e.kind);
+                say!("[{:7.3} s] {}", e.time, e.kind);
             }
             observer.event(e);
         }

@@ -140,6 +140,14 @@ pub struct RandomizeSpec {
     /// Friction coefficient of the floor, the wall and every obstacle.
     #[serde(default, deserialize_with = "fixed::option")]
     pub friction: Option<[f64; 2]>,
+    /// Probability (0 to 1) that a run's static obstacles move at the drawn `velocity`
+    /// (absent: they always do when `velocity` is given). Lets one sweep mix still and
+    /// moving obstacles.
+    pub moving: Option<f64>,
+    /// m added to the wall's x, with every climb target on the wall and every `cup_on`
+    /// target on the wall (the wall nearer or farther from the robot).
+    #[serde(default, deserialize_with = "fixed::option")]
+    pub wall_offset: Option<[f64; 2]>,
 }
 
 /// The values one run drew from `[randomize]` (absent: not randomised).
@@ -154,6 +162,9 @@ pub struct Drawn {
     pub cup_limit_scale: Option<f64>,
     pub drive_torque_scale: Option<f64>,
     pub friction: Option<f64>,
+    /// Whether the obstacles moved (only with `[randomize] moving`).
+    pub moving: Option<bool>,
+    pub wall_offset: Option<f64>,
 }
 
 /// Surfaces and gravity.
@@ -755,6 +766,35 @@ impl Scenario {
                     .map(|l| l[rng.random_range(0..l.len())])
             })
             .collect();
+        // Drawn after every older item, so that adding these keys left the other draws
+        // of a seed as they were.
+        d.moving = r.moving.map(|p| rng.random_bool(p.clamp(0.0, 1.0)));
+        if d.moving == Some(false) {
+            d.velocity = None;
+        }
+        d.wall_offset = r.wall_offset.map(|[lo, hi]| {
+            if hi > lo {
+                rng.random_range(lo..=hi)
+            } else {
+                lo
+            }
+        });
+        if let (Some(off), Some(w)) = (d.wall_offset, sc.world.wall.as_mut()) {
+            let x0 = w.x;
+            w.x += off;
+            // What was on the wall stays on it.
+            let on_wall = |x: f64| (x - x0).abs() < 1e-9;
+            if let Some(c) = sc.task.climb.as_mut() {
+                for m in c.moves.iter_mut().filter(|m| on_wall(m.target[0])) {
+                    m.target[0] += off;
+                }
+            }
+            if let Some(l) = sc.criteria.cup_on.as_mut() {
+                for c in l.iter_mut().filter(|c| c.surface == "wall") {
+                    c.target[0] += off;
+                }
+            }
+        }
         for (o, shape) in sc.obstacles.iter_mut().zip(shapes) {
             if let Some(shape) = shape {
                 let r0 = o
@@ -1543,6 +1583,7 @@ impl Validator<'_> {
                     limits::SCALE,
                 ),
                 ("friction", r.friction, Some(0.0), limits::FRICTION),
+                ("wall_offset", r.wall_offset, None, limits::DISTANCE),
             ] {
                 if let Some([a, b]) = v {
                     let key = format!("randomize.{k}");
@@ -1564,6 +1605,18 @@ impl Validator<'_> {
                         ));
                     }
                 }
+            }
+            if let Some(p) = r.moving {
+                self.within("randomize.moving", p, 0.0, 1.0)?;
+                if r.velocity.is_none() {
+                    return Err(self.bad(
+                        "randomize.moving",
+                        "is the probability of moving at the drawn velocity: give randomize.velocity too",
+                    ));
+                }
+            }
+            if r.wall_offset.is_some() && f.world.wall.is_none() {
+                return Err(self.bad("randomize.wall_offset", "the scenario has no [world.wall]"));
             }
             if let Some(l) = &r.obstacle_shape {
                 if l.is_empty() {

@@ -1,0 +1,200 @@
+//! The generalisation sweep's draws (`[randomize] moving` and `wall_offset`) and its
+//! per-category report: what a seed draws changes the scenario it runs, and the table
+//! counts the runs it was given.
+
+use std::path::Path;
+use trilimb::batch::sweep::{categories, RunLine, CATEGORY_BINS};
+use trilimb::scenario::Scenario;
+
+fn sweep() -> Scenario {
+    Scenario::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/sweeps/climb_generalisation.toml"),
+    )
+    .unwrap()
+}
+
+#[test]
+fn wall_offset_moves_the_wall_and_what_sits_on_it() {
+    let base = sweep();
+    let x0 = base.world.wall.as_ref().unwrap().x;
+    let ball0 = base.obstacles[0].xyz;
+    let mut offsets = Vec::new();
+    for seed in 0..40 {
+        let d = base.drawn(seed);
+        let off = d.wall_offset.expect("the sweep draws a wall offset");
+        assert!((-0.03..=0.03).contains(&off), "seed {seed}: {off}");
+        offsets.push(off);
+        let sc = base.for_seed(seed);
+        let x = sc.world.wall.as_ref().unwrap().x;
+        assert!((x - (x0 + off)).abs() < 1e-12, "seed {seed}: wall at {x}");
+        let target = sc.task.climb.as_ref().unwrap().moves[0].target;
+        assert!(
+            (target[0] - x).abs() < 1e-12,
+            "seed {seed}: target {target:?}"
+        );
+        let on = &sc.criteria.cup_on.as_ref().unwrap()[0];
+        assert!(
+            (on.target[0] - x).abs() < 1e-12,
+            "seed {seed}: cup_on {:?}",
+            on.target
+        );
+        // The obstacle is not on the wall: only its own draws move it.
+        let p = d.position_offset.unwrap();
+        for k in 0..3 {
+            assert!((sc.obstacles[0].xyz[k] - (ball0[k] + p[k])).abs() < 1e-12);
+        }
+    }
+    // Nearer and farther walls both occur.
+    assert!(offsets.iter().any(|&o| o < -0.01) && offsets.iter().any(|&o| o > 0.01));
+}
+
+#[test]
+fn a_still_run_has_a_still_obstacle() {
+    let base = sweep();
+    let (mut still, mut moving) = (0, 0);
+    for seed in 0..200 {
+        let d = base.drawn(seed);
+        let sc = base.for_seed(seed);
+        match d.moving {
+            Some(true) => {
+                moving += 1;
+                let v = d.velocity.expect("a moving run draws a velocity");
+                let path = &sc.obstacles[0].path;
+                assert_eq!(path.len(), 2, "seed {seed}");
+                let dt = path[1].t - path[0].t;
+                for (k, vk) in v.iter().enumerate() {
+                    let got = (path[1].xyz[k] - path[0].xyz[k]) / dt;
+                    assert!((got - vk).abs() < 1e-9, "seed {seed}: axis {k}");
+                }
+            }
+            Some(false) => {
+                still += 1;
+                assert!(d.velocity.is_none(), "seed {seed}");
+                assert!(sc.obstacles[0].path.is_empty(), "seed {seed}");
+            }
+            None => panic!("the sweep draws moving"),
+        }
+    }
+    // moving = 0.5: 200 draws land within 100 ± 3.5 standard deviations.
+    assert!(
+        (65..=135).contains(&moving),
+        "{moving} moving, {still} still"
+    );
+}
+
+#[test]
+fn the_new_keys_leave_the_older_draws_of_a_seed_as_they_were() {
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/sweeps/climb_generalisation.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let without = text
+        .lines()
+        .filter(|l| !l.starts_with("moving =") && !l.starts_with("wall_offset ="))
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert_ne!(text.trim(), without.trim());
+    let old = Scenario::parse(&path, without).unwrap();
+    let new = Scenario::parse(&path, text).unwrap();
+    for seed in 0..20 {
+        let (a, b) = (old.drawn(seed), new.drawn(seed));
+        assert_eq!(a.obstacle_shape, b.obstacle_shape);
+        assert_eq!(a.obstacle_scale, b.obstacle_scale);
+        assert_eq!(a.spawn_delay, b.spawn_delay);
+        assert_eq!(a.position_offset, b.position_offset);
+        assert_eq!(a.perception_latency, b.perception_latency);
+        assert_eq!(a.friction, b.friction);
+        assert!(a.moving.is_none() && a.wall_offset.is_none());
+        // A moving run keeps the velocity the older file drew.
+        if b.moving == Some(true) {
+            assert_eq!(a.velocity, b.velocity);
+        }
+    }
+}
+
+#[test]
+fn moving_needs_a_velocity_and_wall_offset_a_wall() {
+    let path = Path::new("worlds/broken.toml");
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/sweeps/climb_generalisation.toml"),
+    )
+    .unwrap();
+    let cases = [
+        (text.replace("velocity = [-0.03, 0.03]\n", ""), "randomize.moving"),
+        (text.replace("moving = 0.5", "moving = 1.5"), "randomize.moving"),
+        (
+            text.replace("wall_offset = [-0.03, 0.03]", "wall_offset = [0.03, -0.03]"),
+            "randomize.wall_offset",
+        ),
+        (
+            text.replace("[world.wall]\nx = 0.30\n", "")
+                .replace("cup_on = [{ limb = \"a\", surface = \"wall\", target = [0.30, 0.0, 0.18], tolerance = 0.005 }]\n", ""),
+            "randomize.wall_offset",
+        ),
+    ];
+    for (bad, key) in cases {
+        assert_ne!(bad, text, "the case did not change the file ({key})");
+        match Scenario::parse(path, bad) {
+            Ok(_) => panic!("accepted a bad {key}"),
+            Err(e) => {
+                assert!(e.is_bad_input());
+                let m = e.to_string();
+                assert!(m.contains(key) && m.contains("worlds/broken.toml"), "{m}");
+            }
+        }
+    }
+}
+
+fn line(seed: u64, passed: bool, drawn: serde_json::Value) -> RunLine {
+    serde_json::from_value(serde_json::json!({
+        "scenario": "s", "planner": "two_grade", "seed": seed, "drawn": drawn,
+        "status": if passed { "pass" } else { "fail" }, "passed": passed,
+        "failed": [], "measured": [], "sim_time": 1.0, "time_to_goal": null,
+        "min_clearance": null, "log": null, "timing": {"wall": 1.0, "plan_median": null}
+    }))
+    .unwrap()
+}
+
+#[test]
+fn the_category_table_counts_each_run_once_per_category() {
+    use serde_json::json;
+    let lines = vec![
+        line(
+            0,
+            true,
+            json!({"obstacle_shape": ["box"], "moving": true, "wall_offset": -0.03}),
+        ),
+        line(
+            1,
+            false,
+            json!({"obstacle_shape": ["box", "box"], "moving": false, "wall_offset": 0.0}),
+        ),
+        line(
+            2,
+            true,
+            json!({"obstacle_shape": ["sphere"], "moving": false, "wall_offset": 0.03}),
+        ),
+        line(
+            3,
+            false,
+            json!({"obstacle_shape": ["capsule"], "moving": true, "wall_offset": 0.029}),
+        ),
+    ];
+    let t = categories(&lines);
+    let get = |k: &str| t.iter().find(|(n, _)| n == k).map(|(_, v)| *v);
+    assert_eq!(get("obstacle_shape=box"), Some((1, 2)));
+    assert_eq!(get("obstacle_shape=sphere"), Some((1, 1)));
+    assert_eq!(get("obstacle_shape=capsule"), Some((0, 1)));
+    assert_eq!(get("moving=true"), Some((1, 2)));
+    assert_eq!(get("moving=false"), Some((1, 2)));
+    // Three equal bins of [-0.03, 0.03], low to high, the top one closed.
+    let bins: Vec<_> = t
+        .iter()
+        .filter(|(n, _)| n.starts_with("wall_offset"))
+        .collect();
+    assert_eq!(CATEGORY_BINS, 3);
+    assert_eq!(bins.len(), 3, "{bins:?}");
+    assert_eq!(bins[0].1, (1, 1));
+    assert_eq!(bins[1].1, (0, 1));
+    assert_eq!(bins[2].1, (1, 2));
+    assert!(bins[0].0.contains("-0.030") && bins[2].0.ends_with(']'));
+}
