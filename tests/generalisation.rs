@@ -2,6 +2,8 @@
 //! per-category report: what a seed draws changes the scenario it runs, and the table
 //! counts the runs it was given.
 
+mod common;
+
 use std::path::Path;
 use trilimb::batch::sweep::{categories, RunLine, CATEGORY_BINS};
 use trilimb::scenario::Scenario;
@@ -197,4 +199,65 @@ fn the_category_table_counts_each_run_once_per_category() {
     assert_eq!(bins[1].1, (0, 1));
     assert_eq!(bins[2].1, (1, 2));
     assert!(bins[0].0.contains("-0.030") && bins[2].0.ends_with(']'));
+}
+
+/// An obstacle that vanishes while the second grade holds the limb bent: the second grade
+/// hands the swing back (phase 3) at once. Before, the spline ran on with the bend still
+/// added, with no check of the cup against the wall (the generalisation sweep's seed 6
+/// drove the cup into the wall 126 mm off its target and tore a stance cup off).
+#[test]
+fn phase_three_follows_an_obstacle_that_vanishes_during_phase_two() {
+    use trilimb::plan::{ClimbPhase, PlanEvent};
+    use trilimb::run::EventKind;
+    use trilimb::sim::SimEvent;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut sc = Scenario::load(&root.join("worlds/climb_wall_sudden_obstacle.toml")).unwrap();
+    let ball = &mut sc.obstacles[0];
+    ball.spawn_jitter = 0.0;
+    ball.despawn = Some(ball.spawn + 1.5);
+    let m = trilimb::model::RobotModel::load(&sc.model_path).unwrap();
+    for r in common::run_seeds(&m, &sc, &[0, 1]) {
+        let at = |want: &dyn Fn(&EventKind) -> bool| {
+            r.events
+                .iter()
+                .filter(|e| want(&e.kind))
+                .map(|e| e.time)
+                .collect::<Vec<f64>>()
+        };
+        let gone = at(&|k| matches!(k, EventKind::Sim(SimEvent::ObstacleDespawned { .. })));
+        let two = at(&|k| {
+            matches!(
+                k,
+                EventKind::Plan(PlanEvent::SwingPhase {
+                    phase: ClimbPhase::Two,
+                    ..
+                })
+            )
+        });
+        let three = at(&|k| {
+            matches!(
+                k,
+                EventKind::Plan(PlanEvent::SwingPhase {
+                    phase: ClimbPhase::Three,
+                    ..
+                })
+            )
+        });
+        assert_eq!(gone.len(), 1, "seed {}", r.seed);
+        assert!(
+            two.len() == 1 && two[0] < gone[0],
+            "seed {}: {two:?} {gone:?}",
+            r.seed
+        );
+        // Phase 2 was still on when the ball vanished, and phase 3 came within 0.2 s.
+        assert_eq!(three.len(), 1, "seed {}: {three:?}", r.seed);
+        assert!(
+            three[0] >= gone[0] && three[0] < gone[0] + 0.2,
+            "seed {}: vanished at {}, phase 3 at {}",
+            r.seed,
+            gone[0],
+            three[0]
+        );
+        assert!(r.verdict.passed(), "seed {}", r.seed);
+    }
 }

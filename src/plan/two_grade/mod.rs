@@ -573,7 +573,10 @@ impl Planner for TwoGrade {
         }
         let p = self.params;
         let threats = Threats::of(self, problem);
-        if threats.now.is_empty() {
+        // An obstacle that vanishes while the second grade is on leaves the limb bent:
+        // the second grade stays on until its phase 3 hands the swing back (without it
+        // the spline would run on with the bend, into the approach).
+        if threats.now.is_empty() && !self.grade2.on {
             return SwingControl::Follow { rate: 1.0 };
         }
         if self.avoidance != Avoidance::Compliance {

@@ -15,6 +15,9 @@ use crate::plan::{
     ClimbPhase, PlanEvent, Problem, Report, SwingControl, SwingState, Telemetry, Termination,
 };
 
+/// s of spline time the second grade looks ahead for the free cup's gap to the surfaces.
+const SURFACE_LOOKAHEAD: f64 = 0.3;
+
 /// m between the free cup and the nearest steel surface with the limb at `spline`'s time
 /// `t` plus `offset`, the body at the objective's pose.
 fn cup_surface_gap(
@@ -125,6 +128,23 @@ impl TwoGrade {
         if s >= approach_at {
             rate = 0.0;
         }
+        // Nor let the clock carry the bent cup into a surface: it stops where the path
+        // just ahead (with the bend as it is) brings the cup nearer a surface than
+        // `cup_clearance`, as commanded or as the cup is sensed now.
+        if rate > 0.0 {
+            let next = (s + SURFACE_LOOKAHEAD).min(approach_at);
+            let here_gap = gap_with(&swing.offset);
+            let ahead = cup_surface_gap(problem, &plan, spline, next, &swing.offset, li);
+            let sensed = problem.checker.surface_gap(
+                &poses,
+                &[model.limbs[li].cup_link],
+                problem.environment,
+            );
+            let closing = here_gap - ahead;
+            if closing > 0.0 && (ahead < p.cup_clearance || sensed - closing < p.cup_clearance) {
+                rate = 0.0;
+            }
+        }
         report.telemetry.push(Telemetry::Compliance(tick));
         if here >= p.resume_clearance && self.grade2.ticks.is_multiple_of(5) {
             // Phase 3: the first grade takes over with a spline from where the limb is
@@ -152,10 +172,15 @@ impl TwoGrade {
                 } else {
                     p.resume_path_clearance.max(GOAL_CLEARANCE)
                 };
-                // The free cup stays `cup_clearance` off the surfaces until the bend has
-                // faded out (from there on the path is the planned approach).
+                // The free cup stays `cup_clearance` off the surfaces up to the resumed
+                // spline's approach knot (from there on the path is the planned
+                // approach): the knots ahead of `at` are the old ones, but the cubic
+                // between them is new.
+                let times_ahead = times.iter().filter(|&&t| t > at.max(s) + 1e-9).count();
+                let rt = resumed.times();
+                let until_t = rt[(rt.len() - 1).saturating_sub(times_ahead)];
                 let cup_ok = (0..=PATH_SAMPLES).all(|i| {
-                    let t = at.min(resumed.duration()) * i as f64 / PATH_SAMPLES as f64;
+                    let t = until_t * i as f64 / PATH_SAMPLES as f64;
                     cup_surface_gap(problem, &plan, &resumed, t, &[0.0; 3], li) >= p.cup_clearance
                 });
                 if clear >= need && cup_ok {
