@@ -1,50 +1,94 @@
-//! Physics speed of the stand scene: one physics step for each way of articulating the
-//! robot (same run, so the variants compare on the same machine load), and the whole
-//! `stand.toml` run (its real-time factor is 10.5 s divided by the measured time).
+//! Physics speed (issue #19), each benchmark a throughput in physics steps, so criterion
+//! prints steps per second beside the time (`tools/bench_medians.py` prints the medians):
+//!
+//! - `stand_physics_step`: one `Sim::step` of the stand scene for each way of
+//!   articulating the robot and each way of keeping the joint-limit rows, in one run so
+//!   the variants compare under the same machine load;
+//! - `runs`: whole runs through the real code path (`run::run`: planner, executor,
+//!   perception, physics) of `worlds/stand.toml` (10.5 s simulated) and of the main job
+//!   `worlds/climb_wall_sudden_obstacle.toml`, without recording, and the stand recorded
+//!   to MCAP (the difference is the recorder's cost).
+//!
+//! `cargo bench --bench physics`; a change compares against a saved run with
+//! `-- --save-baseline before` then `-- --baseline before` (README, "Speed").
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use std::path::Path;
 use trilimb::model::RobotModel;
 use trilimb::record::Recorder;
 use trilimb::run::{run, run_observed, RunOptions};
 use trilimb::scenario::{Articulation, Scenario};
-use trilimb::sim::Sim;
+use trilimb::sim::{LimitRows, Sim};
 
-fn load() -> (RobotModel, Scenario) {
-    let sc = Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/stand.toml"))
-        .expect("stand.toml");
+fn load(world: &str) -> (RobotModel, Scenario) {
+    let sc = Scenario::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("worlds")
+            .join(world),
+    )
+    .expect("scenario");
     let model = RobotModel::load(&sc.model_path).expect("model");
     (model, sc)
 }
 
 fn physics_step(c: &mut Criterion) {
-    let (model, sc) = load();
+    let (model, sc) = load("stand.toml");
     let mut g = c.benchmark_group("stand_physics_step");
-    for (name, art, iters) in [
-        ("multibody_it1", Articulation::Multibody, 1),
-        ("hybrid_it1", Articulation::Hybrid, 1),
-        ("impulse_it1", Articulation::Impulse, 1),
-        ("impulse_it4", Articulation::Impulse, 4),
+    g.throughput(Throughput::Elements(1));
+    for (name, art, iters, rows) in [
+        (
+            "multibody_it1",
+            Articulation::Multibody,
+            1,
+            LimitRows::NearStop,
+        ),
+        (
+            "multibody_it1_limit_rows_always",
+            Articulation::Multibody,
+            1,
+            LimitRows::Always,
+        ),
+        ("hybrid_it1", Articulation::Hybrid, 1, LimitRows::NearStop),
+        ("impulse_it1", Articulation::Impulse, 1, LimitRows::NearStop),
+        ("impulse_it4", Articulation::Impulse, 4, LimitRows::NearStop),
     ] {
         let mut sc = sc.clone();
         sc.sim.articulation = art;
         sc.sim.solver_iterations = iters;
         let mut sim = Sim::new(&model, &sc);
+        sim.set_limit_rows(&model, rows);
         g.bench_function(name, |b| b.iter(|| sim.step(&model)));
     }
     g.finish();
 }
 
-fn stand_run(c: &mut Criterion) {
-    let (model, sc) = load();
-    let mut g = c.benchmark_group("stand_run");
+/// Physics steps of a whole run of `sc` (one run, to size the throughput).
+fn run_steps(model: &RobotModel, sc: &Scenario) -> u64 {
+    let r = run(model, sc, &RunOptions::default());
+    (r.metrics.sim_time / sc.sim.dt).round() as u64
+}
+
+fn runs(c: &mut Criterion) {
+    let mut g = c.benchmark_group("runs");
     g.sample_size(10);
-    g.bench_function("stand_toml_10_5s", |b| {
-        b.iter(|| run(&model, &sc, &RunOptions::default()))
-    });
-    // The same run recorded to MCAP: the difference is the cost of recording.
+    for (name, world) in [
+        ("stand", "stand.toml"),
+        (
+            "climb_wall_sudden_obstacle",
+            "climb_wall_sudden_obstacle.toml",
+        ),
+    ] {
+        let (model, sc) = load(world);
+        g.throughput(Throughput::Elements(run_steps(&model, &sc)));
+        g.bench_function(name, |b| {
+            b.iter(|| run(&model, &sc, &RunOptions::default()))
+        });
+    }
+    // The stand recorded to MCAP: the difference from `stand` is the cost of recording.
+    let (model, sc) = load("stand.toml");
+    g.throughput(Throughput::Elements(run_steps(&model, &sc)));
     let path = std::env::temp_dir().join(format!("trilimb-bench-{}.mcap", std::process::id()));
-    g.bench_function("stand_toml_10_5s_recorded", |b| {
+    g.bench_function("stand_recorded", |b| {
         b.iter(|| {
             let mut rec = Recorder::create(&path, "bench".into()).expect("temp file");
             let r = run_observed(&model, &sc, &RunOptions::default(), &mut rec);
@@ -56,5 +100,5 @@ fn stand_run(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, physics_step, stand_run);
+criterion_group!(benches, physics_step, runs);
 criterion_main!(benches);

@@ -3,7 +3,7 @@
 
 use super::obstacle::Obstacle;
 use super::servo::{ball_joint, servo_params};
-use super::{groups, Cup, JointRef, Servo, Sim, Surface};
+use super::{groups, Cup, JointRef, LimitRows, Servo, Sim, Surface};
 use crate::kin;
 use crate::kin::convert::{pose_to_glam, vec_to_glam};
 use crate::kin::shape::{shape_frame, shape_of};
@@ -273,6 +273,7 @@ impl Sim {
             events: Vec::new(),
             diverged: None,
             queue: Vec::new(),
+            limit_rows: LimitRows::default(),
         };
         for j in 0..model.joints.len() {
             sim.write_servo(model, j);
@@ -288,6 +289,7 @@ impl Sim {
         }
         sim.events.clear();
         sim.update_brakes(model);
+        sim.update_limit_rows(model);
         sim.events.clear();
         sim
     }

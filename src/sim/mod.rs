@@ -12,6 +12,7 @@ mod build;
 mod contact;
 mod cup;
 mod event;
+mod limits;
 pub mod obstacle;
 mod servo;
 
@@ -19,6 +20,7 @@ pub use attach::AttachBlocker;
 pub use contact::Struck;
 pub use cup::{Cup, CupLoad, CupState, LoadKind, Surface};
 pub use event::SimEvent;
+pub use limits::{LimitRows, LIMIT_MARGIN};
 
 use crate::kin::convert::{pose_to_na, rot_to_na, vec_to_glam, vec_to_na};
 use crate::model::{JointDrive, RobotModel};
@@ -143,6 +145,8 @@ pub struct Sim {
     diverged: Option<String>,
     /// Commands queued since the last step, applied first thing in the next.
     queue: Vec<SimCommand>,
+    /// When the multibody joints' limit rows exist (see [`LimitRows`]).
+    limit_rows: LimitRows,
 }
 
 /// Joint angular impulse (per substep) to moment (N·m): see `check_cup_loads`.
@@ -416,6 +420,7 @@ impl Sim {
             self.obstacles[i].drive(&mut self.world, t + self.dt);
         }
         self.advance_worms(model);
+        self.update_limit_rows(model);
         let before = self.cup_velocities(model);
         self.world.step();
         self.steps += 1;
