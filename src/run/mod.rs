@@ -15,11 +15,12 @@ pub use observe::{
     ClearanceReading, CupReading, NoObserver, ObstacleReading, RunObserver, Snapshot, SurfaceInfo,
     WorldInfo,
 };
-pub use planner::{make_planner, planner_kind};
+pub use planner::make_planner;
 
 use crate::exec::{self, CupCommand, ExecConfig, Executor};
 use crate::kin::check::{Checker, Environment};
 use crate::model::RobotModel;
+use crate::plan::config::PlannerConfig;
 use crate::plan::{CupView, Observation, Planner, Problem, Status as PlanStatus, Termination};
 use crate::scenario::Scenario;
 use crate::sim::{JointReading, Sim, SimCommand};
@@ -87,6 +88,9 @@ pub struct RunState<'m> {
     trajectory: Vec<Vec<f64>>,
     stopped: Option<Status>,
     up: Vector3<f64>,
+    /// The scenario's disturbances: link, first and last physics step (the force is on
+    /// from the first step to before the last).
+    disturbances: Vec<(usize, u64, u64)>,
 }
 
 /// Why a run ends before its duration.
@@ -175,7 +179,7 @@ pub fn run_observed(
             observer.tick(model, &state.snapshot(&r, &out));
             if opts.progress && step - last_progress >= (1.0 / state.sc.sim.dt) as u64 {
                 last_progress = step;
-                eprintln!(
+                say!(
                     "[{:7.3} s] {:5.1}% simulated",
                     state.sim.time(),
                     100.0 * step as f64 / total_steps as f64
@@ -193,8 +197,20 @@ pub fn run_observed(
 
 impl<'m> RunState<'m> {
     fn new(model: &'m RobotModel, sc: Scenario, seed: u64) -> Result<RunState<'m>, String> {
+        let cfg = PlannerConfig::of(&sc).map_err(|e| e.to_string())?;
+        let steps = |t: f64| (t / sc.sim.dt).round() as u64;
+        let disturbances = sc
+            .disturbances
+            .iter()
+            .map(|d| {
+                let link = model
+                    .link_id(&d.link)
+                    .ok_or_else(|| format!("the model has no link '{}'", d.link))?;
+                Ok((link, steps(d.start), steps(d.start + d.duration)))
+            })
+            .collect::<Result<Vec<_>, String>>()?;
         let sim = Sim::new(model, &sc);
-        let planner = make_planner(model, &sc, seed)?;
+        let planner = make_planner(model, &sc, &cfg, seed)?;
         let planes: Vec<_> = sim.surfaces().iter().map(|s| (s.normal, s.point)).collect();
         let up = -Vector3::from(sc.world.gravity).normalize();
         let up = if up.iter().all(|v| v.is_finite()) {
@@ -223,6 +239,7 @@ impl<'m> RunState<'m> {
             trajectory: Vec::new(),
             stopped: None,
             up,
+            disturbances,
         })
     }
 
@@ -498,8 +515,34 @@ impl<'m> RunState<'m> {
         }
     }
 
-    /// One physics step.
+    /// One physics step (the disturbances that start or end at it queued first).
     fn physics(&mut self) {
+        let step = self.sim.steps();
+        for (i, &(link, from, to)) in self.disturbances.iter().enumerate() {
+            let d = &self.sc.disturbances[i];
+            let on = step == from;
+            if on || step == to {
+                let (force, torque) = if on {
+                    (Vector3::from(d.force), Vector3::from(d.torque))
+                } else {
+                    (Vector3::zeros(), Vector3::zeros())
+                };
+                self.sim.queue(SimCommand::SetExternalForce {
+                    link,
+                    force,
+                    torque,
+                });
+                self.events.push(Event {
+                    time: self.sim.time(),
+                    kind: EventKind::Disturbance {
+                        link: d.link.clone(),
+                        force: d.force,
+                        torque: d.torque,
+                        on,
+                    },
+                });
+            }
+        }
         self.sim.step(self.model);
         for (time, e) in self.sim.take_events() {
             self.events.push(Event {
@@ -550,7 +593,7 @@ impl<'m> RunState<'m> {
         let from = self.meter.reported_events();
         for e in &self.events[from..] {
             if progress {
-                eprintln!("[{:7.3} s] {}", e.time, e.kind);
+                say!("[{:7.3} s] {}", e.time, e.kind);
             }
             observer.event(e);
         }

@@ -2,8 +2,11 @@
 //! obstacle schedule and the pass/fail criteria. Parsed strictly, validated, then
 //! immutable.
 
+mod disturbance;
 pub mod fixed;
 mod steps;
+
+pub use disturbance::DisturbanceSpec;
 
 use crate::error::{read_text, BadInput, Result};
 use serde::Deserialize;
@@ -67,6 +70,8 @@ pub mod limits {
     pub const PREDICTION_SAMPLES: usize = 100;
     /// kg, a dynamic obstacle's mass.
     pub const MASS: f64 = 1000.0;
+    /// N (and N·m) of a disturbance.
+    pub const FORCE: f64 = 1e5;
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -93,6 +98,8 @@ struct ScenarioFile {
     task: TaskSpec,
     #[serde(default)]
     obstacle: Vec<ObstacleSpec>,
+    #[serde(default)]
+    disturbance: Vec<DisturbanceSpec>,
     criteria: Option<Criteria>,
     #[serde(default)]
     randomize: Option<RandomizeSpec>,
@@ -133,6 +140,14 @@ pub struct RandomizeSpec {
     /// Friction coefficient of the floor, the wall and every obstacle.
     #[serde(default, deserialize_with = "fixed::option")]
     pub friction: Option<[f64; 2]>,
+    /// Probability (0 to 1) that a run's static obstacles move at the drawn `velocity`
+    /// (absent: they always do when `velocity` is given). Lets one sweep mix still and
+    /// moving obstacles.
+    pub moving: Option<f64>,
+    /// m added to the wall's x, with every climb target on the wall and every `cup_on`
+    /// target on the wall (the wall nearer or farther from the robot).
+    #[serde(default, deserialize_with = "fixed::option")]
+    pub wall_offset: Option<[f64; 2]>,
 }
 
 /// The values one run drew from `[randomize]` (absent: not randomised).
@@ -147,6 +162,9 @@ pub struct Drawn {
     pub cup_limit_scale: Option<f64>,
     pub drive_torque_scale: Option<f64>,
     pub friction: Option<f64>,
+    /// Whether the obstacles moved (only with `[randomize] moving`).
+    pub moving: Option<bool>,
+    pub wall_offset: Option<f64>,
 }
 
 /// Surfaces and gravity.
@@ -320,21 +338,20 @@ pub struct TaskSpec {
     /// The reach task of the GA planners.
     #[serde(default)]
     pub reach: Option<ReachSpec>,
-    /// GA parameters (defaults in `plan::progressive_ga::GaParams`).
+    /// The planners' parameter tables (`[task.ga]`, `[task.vsga]`, `[task.rrt]`,
+    /// `[task.two_grade]`): their types belong to the planners, which parse and check them
+    /// (`plan::config`); here they are only known to exist.
     #[serde(default)]
-    pub ga: Option<crate::plan::progressive_ga::GaParams>,
-    /// Variable-structure GA rules and weights (defaults in `plan::progressive_ga::VsParams`).
+    pub ga: Option<toml::Value>,
     #[serde(default)]
-    pub vsga: Option<crate::plan::progressive_ga::VsParams>,
-    /// RRT-Connect parameters (defaults in `plan::rrt_connect::RrtParams`).
+    pub vsga: Option<toml::Value>,
     #[serde(default)]
-    pub rrt: Option<crate::plan::rrt_connect::RrtParams>,
+    pub rrt: Option<toml::Value>,
     /// The climb of the two-grade planner (Method B): cups to put on steel surfaces.
     #[serde(default)]
     pub climb: Option<ClimbSpec>,
-    /// Two-grade parameters (defaults in `plan::two_grade::TwoGradeParams`).
     #[serde(default)]
-    pub two_grade: Option<crate::plan::two_grade::TwoGradeParams>,
+    pub two_grade: Option<toml::Value>,
     /// The second grade's fuzzy rule base.
     #[serde(default)]
     pub compliance: Option<ComplianceSpec>,
@@ -660,9 +677,9 @@ pub struct Scenario {
     pub perception: PerceptionSpec,
     pub task: TaskSpec,
     pub obstacles: Vec<ObstacleSpec>,
+    /// Pushes on robot links, in the file's order.
+    pub disturbances: Vec<DisturbanceSpec>,
     pub criteria: Criteria,
-    /// The fuzzy rule base of `[task.compliance]`, read by [`Scenario::load`].
-    pub compliance_rules: Option<crate::plan::compliance::RuleBase>,
     pub randomize: Option<RandomizeSpec>,
 }
 
@@ -749,6 +766,35 @@ impl Scenario {
                     .map(|l| l[rng.random_range(0..l.len())])
             })
             .collect();
+        // Drawn after every older item, so that adding these keys left the other draws
+        // of a seed as they were.
+        d.moving = r.moving.map(|p| rng.random_bool(p.clamp(0.0, 1.0)));
+        if d.moving == Some(false) {
+            d.velocity = None;
+        }
+        d.wall_offset = r.wall_offset.map(|[lo, hi]| {
+            if hi > lo {
+                rng.random_range(lo..=hi)
+            } else {
+                lo
+            }
+        });
+        if let (Some(off), Some(w)) = (d.wall_offset, sc.world.wall.as_mut()) {
+            let x0 = w.x;
+            w.x += off;
+            // What was on the wall stays on it.
+            let on_wall = |x: f64| (x - x0).abs() < 1e-9;
+            if let Some(c) = sc.task.climb.as_mut() {
+                for m in c.moves.iter_mut().filter(|m| on_wall(m.target[0])) {
+                    m.target[0] += off;
+                }
+            }
+            if let Some(l) = sc.criteria.cup_on.as_mut() {
+                for c in l.iter_mut().filter(|c| c.surface == "wall") {
+                    c.target[0] += off;
+                }
+            }
+        }
         for (o, shape) in sc.obstacles.iter_mut().zip(shapes) {
             if let Some(shape) = shape {
                 let r0 = o
@@ -840,7 +886,6 @@ impl Scenario {
                 format!("model file {} does not exist", sc.model_path.display()),
             ));
         }
-        let mut sc = sc;
         if let Some(c) = &sc.task.compliance {
             let rules = path.parent().unwrap_or(Path::new(".")).join(&c.rules);
             if !rules.is_file() {
@@ -853,18 +898,6 @@ impl Scenario {
                     format!("rule file {} does not exist", rules.display()),
                 ));
             }
-            let rb = crate::plan::compliance::RuleBase::load(&rules).map_err(|e| {
-                let v = Validator {
-                    path,
-                    text: &sc.text,
-                };
-                let inner = match e {
-                    crate::error::Error::BadInput(b) => b.to_string(),
-                    other => other.to_string(),
-                };
-                v.bad("task.compliance.rules", inner)
-            })?;
-            sc.compliance_rules = Some(rb);
         }
         Ok(sc)
     }
@@ -890,22 +923,33 @@ impl Scenario {
             perception: f.perception,
             task: f.task,
             obstacles: f.obstacle,
+            disturbances: f.disturbance,
             criteria: f.criteria.unwrap_or_default(),
-            compliance_rules: None,
             randomize: f.randomize,
             text,
         })
     }
 
     /// Checks the scenario against the robot model it names: every limb it names is one
-    /// of the model's, and each bar of the rule file (`bars`, link-name suffixes) names a
-    /// link of every limb that carries contact spheres (a bar without spheres would feel no
-    /// obstacle, and its rules would never fire).
+    /// of the model's, every disturbed link too (the rule file's bars are checked by
+    /// `plan::config`).
     pub fn check_model(&self, model: &crate::model::RobotModel) -> Result<()> {
         let v = Validator {
             path: &self.path,
             text: &self.text,
         };
+        for (i, d) in self.disturbances.iter().enumerate() {
+            if model.link_id(&d.link).is_none() {
+                return Err(v.bad(
+                    &format!("disturbance[{i}].link"),
+                    format!(
+                        "'{}' is not a link of the model {}",
+                        d.link,
+                        model.urdf_path.display()
+                    ),
+                ));
+            }
+        }
         for l in ["a", "b", "c"] {
             if model.limb_id(l).is_none() {
                 return Err(v.bad(
@@ -915,34 +959,6 @@ impl Scenario {
                         model.sidecar_path.display()
                     ),
                 ));
-            }
-        }
-        if let (Some(c), Some(rules)) = (&self.task.compliance, &self.compliance_rules) {
-            let file = self.path.parent().unwrap_or(Path::new(".")).join(&c.rules);
-            for (i, bar) in rules.bars.iter().enumerate() {
-                for limb in &model.limbs {
-                    let name = format!("{}_{bar}", limb.name);
-                    let Some(link) = model.link_id(&name) else {
-                        return Err(v.bad(
-                            "task.compliance.rules",
-                            format!(
-                                "{}: bars[{i}]: '{bar}' names link '{name}', which is not in the model {}",
-                                file.display(),
-                                model.urdf_path.display()
-                            ),
-                        ));
-                    };
-                    if !model.contact_spheres.iter().any(|s| s.link == link) {
-                        return Err(v.bad(
-                            "task.compliance.rules",
-                            format!(
-                                "{}: bars[{i}]: link '{name}' carries no contact spheres (sidecar [[bar]] of {})",
-                                file.display(),
-                                model.sidecar_path.display()
-                            ),
-                        ));
-                    }
-                }
             }
         }
         Ok(())
@@ -968,14 +984,22 @@ fn num(v: f64) -> String {
     }
 }
 
-struct Validator<'a> {
+/// Checks of a scenario's values, each error naming the file, the key and its line.
+pub struct Validator<'a> {
     path: &'a Path,
     text: &'a str,
 }
 
+impl<'a> Validator<'a> {
+    /// The checks of `text`, read from `path`.
+    pub fn new(path: &'a Path, text: &'a str) -> Validator<'a> {
+        Validator { path, text }
+    }
+}
+
 impl Validator<'_> {
     /// Bad input at `key`, with the line of the key when it can be found.
-    fn bad(&self, key: &str, problem: impl Into<String>) -> crate::error::Error {
+    pub fn bad(&self, key: &str, problem: impl Into<String>) -> crate::error::Error {
         let loc = match locate(self.text, key) {
             Some(l) => format!("line {l}: {key}"),
             None => key.to_string(),
@@ -983,14 +1007,14 @@ impl Validator<'_> {
         BadInput::new(self.path, loc, problem).into()
     }
 
-    fn finite(&self, key: &str, v: f64) -> Result<()> {
+    pub fn finite(&self, key: &str, v: f64) -> Result<()> {
         if !v.is_finite() {
             return Err(self.bad(key, format!("must be a finite number, got {v}")));
         }
         Ok(())
     }
 
-    fn positive(&self, key: &str, v: f64) -> Result<()> {
+    pub fn positive(&self, key: &str, v: f64) -> Result<()> {
         self.finite(key, v)?;
         if v <= 0.0 {
             return Err(self.bad(key, format!("must be > 0, got {}", num(v))));
@@ -998,7 +1022,7 @@ impl Validator<'_> {
         Ok(())
     }
 
-    fn non_negative(&self, key: &str, v: f64) -> Result<()> {
+    pub fn non_negative(&self, key: &str, v: f64) -> Result<()> {
         self.finite(key, v)?;
         if v < 0.0 {
             return Err(self.bad(key, format!("must be >= 0, got {}", num(v))));
@@ -1007,7 +1031,7 @@ impl Validator<'_> {
     }
 
     /// A finite number in `[lo, hi]`.
-    fn within(&self, key: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
+    pub fn within(&self, key: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
         self.finite(key, v)?;
         if v < lo || v > hi {
             return Err(self.bad(
@@ -1019,7 +1043,7 @@ impl Validator<'_> {
     }
 
     /// A count in `1..=max` (every count has an upper bound: a count is memory and time).
-    fn count(&self, key: &str, v: usize, max: usize) -> Result<()> {
+    pub fn count(&self, key: &str, v: usize, max: usize) -> Result<()> {
         if v == 0 || v > max {
             return Err(self.bad(key, format!("must be in 1..={max}, got {v}")));
         }
@@ -1027,7 +1051,7 @@ impl Validator<'_> {
     }
 
     /// A list of at most `max` entries.
-    fn list(&self, key: &str, len: usize, max: usize) -> Result<()> {
+    pub fn list(&self, key: &str, len: usize, max: usize) -> Result<()> {
         if len > max {
             return Err(self.bad(key, format!("has {len} entries, at most {max} allowed")));
         }
@@ -1041,65 +1065,7 @@ impl Validator<'_> {
         Ok(())
     }
 
-    /// The parameter tables of the GA and RRT-Connect planners.
-    fn baseline_params(&self, f: &ScenarioFile) -> Result<()> {
-        if let Some(p) = &f.task.rrt {
-            self.count(
-                "task.rrt.max_iterations",
-                p.max_iterations,
-                limits::RRT_ITERATIONS,
-            )?;
-            if p.shortcut_iterations > limits::RRT_ITERATIONS {
-                return Err(self.bad(
-                    "task.rrt.shortcut_iterations",
-                    format!("must be at most {}", limits::RRT_ITERATIONS),
-                ));
-            }
-            for (k, v) in [
-                ("step", p.step),
-                ("resolution", p.resolution),
-                ("exec_speed", p.exec_speed),
-            ] {
-                self.positive(&format!("task.rrt.{k}"), v)?;
-            }
-            self.non_negative("task.rrt.clearance", p.clearance)?;
-        }
-        if let Some(v) = &f.task.vsga {
-            if v.oscillation_phases > limits::PHASES {
-                return Err(self.bad(
-                    "task.vsga.oscillation_phases",
-                    format!("must be at most {}", limits::PHASES),
-                ));
-            }
-        }
-        if let Some(g) = &f.task.ga {
-            for (k, v, max) in [
-                ("population", g.population, limits::POPULATION),
-                ("generations", g.generations, limits::GENERATIONS),
-                ("steps", g.steps, limits::GA_STEPS),
-                ("max_phases", g.max_phases, limits::PHASES),
-            ] {
-                self.count(&format!("task.ga.{k}"), v, max)?;
-            }
-            self.positive("task.ga.step_deg", g.step_deg)?;
-            self.positive("task.ga.follow_deg", g.follow_deg)?;
-            self.positive("task.ga.min_step_deg", g.min_step_deg)?;
-            self.positive("task.ga.exec_speed", g.exec_speed)?;
-            self.non_negative("task.ga.c_max", g.c_max)?;
-            for (k, v) in [("pc", g.pc), ("pm", g.pm)] {
-                self.finite(&format!("task.ga.{k}"), v)?;
-                if !(0.0..=1.0).contains(&v) {
-                    return Err(self.bad(
-                        &format!("task.ga.{k}"),
-                        format!("a probability must be in [0, 1], got {v}"),
-                    ));
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// The climb task and the two-grade parameters (every climb planner uses them).
+    /// The climb task (every climb planner uses it).
     fn climb(&self, f: &ScenarioFile) -> Result<()> {
         let c =
             f.task.climb.as_ref().ok_or_else(|| {
@@ -1113,84 +1079,6 @@ impl Validator<'_> {
             self.limb(&format!("task.climb.move[{i}].limb"), &m.limb)?;
             for (k, v) in m.target.iter().enumerate() {
                 self.finite(&format!("task.climb.move[{i}].target[{k}]"), *v)?;
-            }
-        }
-        if let Some(g) = &f.task.two_grade {
-            for (k, v, max) in [
-                ("population", g.population, limits::POPULATION),
-                ("generations", g.generations, limits::GENERATIONS),
-                (
-                    "inner_generations",
-                    g.inner_generations,
-                    limits::GENERATIONS,
-                ),
-                ("new_popu", g.new_popu, limits::POPULATION),
-            ] {
-                self.count(&format!("task.two_grade.{k}"), v, max)?;
-            }
-            for (k, v, max) in [
-                (
-                    "final_generations",
-                    g.final_generations,
-                    limits::GENERATIONS,
-                ),
-                ("attempts", g.attempts, limits::ATTEMPTS),
-            ] {
-                if v > max {
-                    let key = format!("task.two_grade.{k}");
-                    return Err(self.bad(&key, format!("must be at most {max}, got {v}")));
-                }
-            }
-            for (k, v) in [("pc", g.pc), ("pm", g.pm)] {
-                self.finite(&format!("task.two_grade.{k}"), v)?;
-                if !(0.0..=1.0).contains(&v) {
-                    return Err(self.bad(
-                        &format!("task.two_grade.{k}"),
-                        format!("a probability must be in [0, 1], got {v}"),
-                    ));
-                }
-            }
-            for (k, v) in [
-                ("exec_speed", g.exec_speed),
-                ("body_speed", g.body_speed),
-                ("check_dt", g.check_dt),
-                ("precision", g.precision),
-                ("peel_budget", g.peel_budget),
-                ("gravity", g.gravity),
-                ("attach_timeout", g.attach_timeout),
-                ("compliance_timeout", g.compliance_timeout),
-            ] {
-                self.positive(&format!("task.two_grade.{k}"), v)?;
-            }
-            for (k, v) in [
-                ("mutation_sigma", g.mutation_sigma),
-                ("c_max", g.c_max),
-                ("w_valid", g.w_valid),
-                ("w_collision", g.w_collision),
-                ("w_distance", g.w_distance),
-                ("w_balance", g.w_balance),
-                ("w_tilt", g.w_tilt),
-                ("body_range", g.body_range),
-                ("body_z_range", g.body_z_range),
-                ("body_angle_deg", g.body_angle_deg),
-                ("ankle_max_deg", g.ankle_max_deg),
-                ("min_knee_deg", g.min_knee_deg),
-                ("clearance", g.clearance),
-                ("lift", g.lift),
-                ("approach", g.approach),
-                ("standoff", g.standoff),
-                ("creep_after", g.creep_after),
-                ("creep_speed", g.creep_speed),
-                ("max_press", g.max_press),
-                ("settle", g.settle),
-                ("threat_clearance", g.threat_clearance),
-                ("stop_clearance", g.stop_clearance),
-                ("resume_clearance", g.resume_clearance),
-                ("resume_path_clearance", g.resume_path_clearance),
-                ("precision_tilt_deg", g.precision_tilt_deg),
-                ("max_tilt_deg", g.max_tilt_deg),
-            ] {
-                self.non_negative(&format!("task.two_grade.{k}"), v)?;
             }
         }
         Ok(())
@@ -1360,6 +1248,31 @@ impl Validator<'_> {
         )?;
         self.list("task.step", f.task.step.len(), limits::LIST)?;
         self.list("obstacle", f.obstacle.len(), limits::LIST)?;
+        self.list("disturbance", f.disturbance.len(), limits::LIST)?;
+        for (i, d) in f.disturbance.iter().enumerate() {
+            let k = format!("disturbance[{i}]");
+            if d.link.trim().is_empty() {
+                return Err(self.bad(&format!("{k}.link"), "names no link"));
+            }
+            self.within(&format!("{k}.start"), d.start, 0.0, f.duration)?;
+            self.within(&format!("{k}.duration"), d.duration, f.sim.dt, f.duration)?;
+            for (j, v) in d.force.iter().enumerate() {
+                self.within(
+                    &format!("{k}.force[{j}]"),
+                    *v,
+                    -limits::FORCE,
+                    limits::FORCE,
+                )?;
+            }
+            for (j, v) in d.torque.iter().enumerate() {
+                self.within(
+                    &format!("{k}.torque[{j}]"),
+                    *v,
+                    -limits::FORCE,
+                    limits::FORCE,
+                )?;
+            }
+        }
         match f.task.planner.as_str() {
             "script" => {
                 if f.task.step.is_empty() {
@@ -1367,7 +1280,6 @@ impl Validator<'_> {
                 }
             }
             "progressive_ga" | "vsga" | "rrt_connect" => {
-                self.baseline_params(f)?;
                 if f.task.reach.is_none() && f.task.climb.is_some() {
                     self.climb(f)?;
                 } else {
@@ -1671,6 +1583,7 @@ impl Validator<'_> {
                     limits::SCALE,
                 ),
                 ("friction", r.friction, Some(0.0), limits::FRICTION),
+                ("wall_offset", r.wall_offset, None, limits::DISTANCE),
             ] {
                 if let Some([a, b]) = v {
                     let key = format!("randomize.{k}");
@@ -1692,6 +1605,18 @@ impl Validator<'_> {
                         ));
                     }
                 }
+            }
+            if let Some(p) = r.moving {
+                self.within("randomize.moving", p, 0.0, 1.0)?;
+                if r.velocity.is_none() {
+                    return Err(self.bad(
+                        "randomize.moving",
+                        "is the probability of moving at the drawn velocity: give randomize.velocity too",
+                    ));
+                }
+            }
+            if r.wall_offset.is_some() && f.world.wall.is_none() {
+                return Err(self.bad("randomize.wall_offset", "the scenario has no [world.wall]"));
             }
             if let Some(l) = &r.obstacle_shape {
                 if l.is_empty() {
