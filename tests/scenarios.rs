@@ -152,8 +152,11 @@ fn vsga_reaches_past_an_obstacle_that_appears_on_the_way() {
 }
 
 #[test]
-fn the_plain_progressive_ga_does_not_avoid_the_obstacle() {
-    // What our bench shows for the paper's claim: the plain GA (eq. 4) ignores the obstacle.
+fn the_plain_progressive_ga_avoids_the_ball_but_its_way_round_peels_the_stance_cups() {
+    // Since issue #18 the plain GA aborts individuals that touch a known obstacle, as the
+    // VSGA does (it used to drive into the ball). On reach_dynamic its way round the ball
+    // still fails physically, for the stance cups: b and c peel (README, "Paper claims";
+    // on the model alone, `compare --kinematic`, it reaches the target).
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/reach_dynamic.toml");
     let text = std::fs::read_to_string(&path)
         .unwrap()
@@ -161,8 +164,6 @@ fn the_plain_progressive_ga_does_not_avoid_the_obstacle() {
     let sc = Scenario::parse(&path, text).unwrap();
     let model = RobotModel::load(&sc.model_path).unwrap();
     let r = run(&model, &sc, &RunOptions::default());
-    // It ran to a verdict (no blow-up, no timeout) and failed for what it did: the cup never
-    // reached the target, and the stance cups were lost as the limb drove on past the ball.
     assert_eq!(r.verdict.status, Status::Fail);
     let failed: Vec<&str> = r
         .verdict
@@ -172,7 +173,9 @@ fn the_plain_progressive_ga_does_not_avoid_the_obstacle() {
         .map(|c| c.name.as_str())
         .collect();
     assert!(failed.contains(&"cup_reaches[a]"), "{failed:?}");
+    assert!(!failed.contains(&"no_collision"), "{failed:?}");
     assert!(!r.metrics.cups_lost.is_empty(), "{failed:?}");
+    assert!(r.metrics.min_clearance > 0.0);
 }
 
 #[test]

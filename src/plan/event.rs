@@ -2,6 +2,7 @@
 //! text) and telemetry for the recorder.
 
 use super::compliance::ComplianceTick;
+use super::progressive_ga::VsRule;
 use super::two_grade::Objective;
 use super::{GenerationStat, PlannerKind};
 use nalgebra::Vector3;
@@ -28,12 +29,25 @@ pub enum PlanEvent {
         phase: usize,
         distance: f64,
         plan_distance: f64,
+        /// Individuals the phase's search evaluated.
+        evaluations: usize,
     },
-    /// The variable-structure GA's oscillation test fired before phase `phase`; whether
-    /// the elitist model was abandoned for it (rule 1 on).
+    /// The variable-structure GA's oscillation test fired in phase `phase`: `sign`, the
+    /// phase distance changed sign (test a, the whole phase); `revisits`, generations whose
+    /// elite went back to an earlier configuration (test b); `elitism_abandoned`,
+    /// generations in which rule 1 dropped the elitist model for it (0 with the rule off).
     Oscillation {
         phase: usize,
-        elitism_abandoned: bool,
+        sign: bool,
+        revisits: usize,
+        elitism_abandoned: usize,
+    },
+    /// A variable-structure rule acted in `generations` generations of phase `phase`
+    /// (reported only when it acted).
+    RuleActed {
+        phase: usize,
+        rule: VsRule,
+        generations: usize,
     },
     /// RRT-Connect found a path.
     PathFound {
@@ -90,23 +104,46 @@ impl std::fmt::Display for PlanEvent {
                 phase,
                 distance,
                 plan_distance,
+                evaluations,
             } => write!(
                 f,
-                "GA phase {phase}: cup {:.1} mm from the target, plan ends {:.1} mm from it",
+                "GA phase {phase}: cup {:.1} mm from the target, plan ends {:.1} mm from it ({evaluations} evaluations)",
                 distance * 1e3,
                 plan_distance * 1e3
             ),
             PlanEvent::Oscillation {
                 phase,
+                sign,
+                revisits,
                 elitism_abandoned,
+            } => {
+                write!(f, "oscillation in GA phase {phase}:")?;
+                if *sign {
+                    write!(f, " the distance to the target changed sign")?;
+                }
+                if *revisits > 0 {
+                    write!(
+                        f,
+                        "{} the elite went back to an earlier configuration in {revisits} generation(s)",
+                        if *sign { ";" } else { "" }
+                    )?;
+                }
+                if *elitism_abandoned > 0 {
+                    write!(
+                        f,
+                        "; elitist model abandoned in {elitism_abandoned} generation(s)"
+                    )?;
+                }
+                Ok(())
+            }
+            PlanEvent::RuleActed {
+                phase,
+                rule,
+                generations,
             } => write!(
                 f,
-                "oscillation detected before GA phase {phase}{}",
-                if *elitism_abandoned {
-                    ": elitist model abandoned"
-                } else {
-                    ""
-                }
+                "GA phase {phase}: rule {} acted in {generations} generation(s)",
+                rule.name()
             ),
             PlanEvent::PathFound {
                 waypoints,

@@ -131,6 +131,8 @@ pub struct GenerationStat {
     pub pm: f64,
     /// Variable-structure rules that acted in this generation.
     pub rules: Vec<String>,
+    /// Individuals of the generation that were aborted (invalid).
+    pub aborted: usize,
 }
 
 /// How a solve ended (OMPL's planner status).

@@ -146,25 +146,43 @@ pub fn stats<G>(pop: &[Individual<G>]) -> (f64, f64, f64) {
     (best, mean, worst)
 }
 
-/// Adaptive crossover and mutation probability (paper eqs. 8–9):
-/// `p = p0 − (f − f_min) / (f_max − f_min) · 1 / (1 + e^(−k·Δ))`, with `f` the larger fitness
-/// of the two crossover parents (eq. 8) or the fitness of the individual to mutate (eq. 9).
-/// The paper leaves Δ undefined; we take Δ = (f − f̄) / (f_max − f_min), how far above the
-/// mean the individual is (documented in the README), and clamp p to [p_min, p0].
-pub fn adaptive_probability(
-    p0: f64,
-    f: f64,
-    f_min: f64,
-    f_max: f64,
-    f_mean: f64,
-    k: f64,
-    p_min: f64,
-) -> f64 {
+/// The constants of eqs. 8–9 for one rate: P0, the gain k (k_c or k_cm) and the bounds the
+/// rate is kept in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Adaptive {
+    /// P_c0 or P_m0: the rate of an individual at the population's mean fitness.
+    pub p0: f64,
+    /// k_c (eq. 8) or k_cm (eq. 9).
+    pub k: f64,
+    /// The rate never leaves [p_min, p_max].
+    pub p_min: f64,
+    pub p_max: f64,
+}
+
+/// Adaptive crossover and mutation probability (paper eqs. 8–9), as we read them:
+///
+/// `p = P0 · (1 − r · s(k·Δ))`, clamped to `[p_min, p_max]`, where
+/// - `r = (f − f_min) / (f_max − f_min)` is the paper's first factor, `f` the larger fitness
+///   of the two crossover parents (eq. 8) or the fitness of the individual to mutate (eq. 9);
+/// - `Δ = (f − f̄) / (f_max − f_min)` (the paper leaves Δ_i undefined): how far the
+///   individual is above (Δ > 0) or below (Δ < 0) the population's mean;
+/// - `s(x) = 2 / (1 + e^(−x)) − 1` is the paper's logistic `1 / (1 + e^(−x))` centred on
+///   zero (×2 − 1).
+///
+/// Why the two changes: as printed, the logistic lies in (0, 1) and the term is subtracted
+/// from P0 unscaled, so the rate can only fall (the measured means were 0.39 for Pc and
+/// 0.009 for Pm, against 0.8 and 0.05), and eq. 9 takes up to 1 from P_m0 = 0.05. Centred
+/// and taken relative to P0, a fitter-than-average individual gets a lower rate (it is
+/// kept) and a weaker-than-average one a higher rate (it is explored), which is what the
+/// adaptive rates are for; the population's mean individual keeps P0, and the weakest
+/// (r = 0) keeps P0 as in the printed form. A flat population (f_max = f_min) keeps P0.
+pub fn adaptive_probability(a: &Adaptive, f: f64, f_min: f64, f_max: f64, f_mean: f64) -> f64 {
     let span = f_max - f_min;
     if span <= 0.0 {
-        return p0;
+        return a.p0.clamp(a.p_min, a.p_max);
     }
     let rel = (f - f_min) / span;
     let delta = (f - f_mean) / span;
-    (p0 - rel / (1.0 + (-k * delta).exp())).clamp(p_min, p0)
+    let s = 2.0 / (1.0 + (-a.k * delta).exp()) - 1.0;
+    (a.p0 * (1.0 - rel * s)).clamp(a.p_min, a.p_max)
 }

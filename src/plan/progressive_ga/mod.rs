@@ -7,25 +7,91 @@
 //! elitist model. Progressive: plan a phase, execute it on the worm motors, plan the next
 //! phase from where the robot is, until the cup reaches the target.
 //!
+//! The plain GA and the variable-structure GA share one evaluation ([`evaluate`]): an
+//! individual whose path breaks a joint limit, nears a surface, unbalances the body or
+//! touches a known obstacle is aborted, in both. They differ only in eq. 4 vs eq. 5 and in
+//! the VSGA's four rules ([`VsRule`]), each switchable, each reported only when it acts.
+//!
 //! Our addition to the paper (SPEC §2, balance): before the moving limb lets go, the body
 //! shifts toward the line through the two holding cups (`balance_margin`), by the same
 //! balance step the scripted planner uses; the stance legs then hold that pose.
 
+pub mod evaluate;
 mod params;
 mod planner;
 
 pub use super::reach::{ReachTask, BALANCE_SLACK, SURFACE_CLEARANCE};
 pub use super::GenerationStat;
+pub use evaluate::{fitness_eq4, fitness_eq5, Eval, Evaluator};
 pub use params::{GaParams, VsParams};
-pub use planner::ProgressiveGa;
+pub use planner::{sign_changes, ProgressiveGa};
 
-use super::ga::{self, Individual};
-use crate::kin;
+use super::ga::{self, Adaptive, Individual};
 use crate::kin::check::KnownObstacle;
 use crate::model::RobotModel;
-use nalgebra::{Isometry3, Vector3};
+use nalgebra::Isometry3;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+
+/// The variable-structure GA's four changes to the plain GA (paper, "Variable structure
+/// genetic algorithm").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VsRule {
+    /// Rule 1: the elitist model is abandoned in a generation where the search oscillates.
+    AbandonElitism,
+    /// Rule 2: expectation selection (eqs. 6–7) instead of fitness proportion.
+    ExpectationSelection,
+    /// Rule 3: a random population replaces one in which almost all individuals aborted.
+    Repopulate,
+    /// Rule 4: adaptive crossover and mutation probabilities (eqs. 8–9).
+    AdaptiveRates,
+}
+
+impl VsRule {
+    pub const ALL: [VsRule; 4] = [
+        VsRule::AbandonElitism,
+        VsRule::ExpectationSelection,
+        VsRule::Repopulate,
+        VsRule::AdaptiveRates,
+    ];
+
+    /// The name in logs (`/planner` `rules`) and tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            VsRule::AbandonElitism => "abandon_elitism",
+            VsRule::ExpectationSelection => "expectation_selection",
+            VsRule::Repopulate => "repopulate",
+            VsRule::AdaptiveRates => "adaptive_pc_pm",
+        }
+    }
+
+    /// Its index in [`PhasePlan::rules`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// Whether `vs` switches it on.
+    pub fn on(self, vs: &VsParams) -> bool {
+        match self {
+            VsRule::AbandonElitism => vs.abandon_elitism,
+            VsRule::ExpectationSelection => vs.expectation_selection,
+            VsRule::Repopulate => vs.repopulate,
+            VsRule::AdaptiveRates => vs.adaptive,
+        }
+    }
+}
+
+/// What a phase's search knows besides the problem: the obstacles, whether the phase
+/// distance test (a) found the search oscillating before this phase, and where the limb
+/// started the phases of the oscillation window before this one (test b).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PhaseContext<'a> {
+    pub obstacles: &'a [KnownObstacle],
+    pub sign_oscillating: bool,
+    /// Active-joint configurations (rad), oldest first, the current start excluded.
+    pub visited: &'a [[f64; 3]],
+}
 
 /// The result of one phase's search.
 #[derive(Debug, Clone)]
@@ -35,10 +101,17 @@ pub struct PhasePlan {
     /// Distance from the path's end to the target (m).
     pub distance: f64,
     pub generations: Vec<GenerationStat>,
+    /// Generations in which each rule acted, by [`VsRule::index`].
+    pub rules: [usize; 4],
+    /// Generations whose elite went back to an earlier configuration (test b). The test
+    /// runs for the plain GA too (it cannot act on it).
+    pub revisits: usize,
+    /// Individuals evaluated: never more than population × (generations + 1).
+    pub evaluations: usize,
 }
 
 /// Searches one phase of the plain progressive GA: from `q_all` (the active joints of the
-/// task's limb) with the body at `base`.
+/// task's limb) with the body at `base`, no obstacles known.
 pub fn plan_phase(
     model: &RobotModel,
     task: &ReachTask,
@@ -51,18 +124,9 @@ pub fn plan_phase(
     plan_phase_with(model, task, p, None, &[], false, base, q_all, phase, rng)
 }
 
-/// One individual's evaluation.
-struct Eval {
-    path: Vec<[f64; 3]>,
-    valid: bool,
-    distance: f64,
-    collision: f64,
-    travel: f64,
-}
-
-/// The GA engine of both variants. `vs = None`: the plain progressive GA (eq. 4, invalid
-/// individuals aborted). `vs = Some(..)`: the variable-structure GA (eq. 5 and its rules);
-/// `oscillating` drops the elitist model for this phase when rule 1 is on.
+/// One phase of either GA with the known `obstacles`. `vs = None`: the plain progressive
+/// GA (eq. 4, no rules); `Some`: the variable-structure GA. `oscillating`: test (a) fired
+/// before this phase.
 #[allow(clippy::too_many_arguments)]
 pub fn plan_phase_with(
     model: &RobotModel,
@@ -76,175 +140,152 @@ pub fn plan_phase_with(
     phase: usize,
     rng: &mut ChaCha8Rng,
 ) -> PhasePlan {
-    let limb = &model.limbs[task.limb];
-    let mut q = q_all.to_vec();
-    // The free cup hangs from its sprung ankle along the shank.
-    for &j in &limb.ankle {
-        q[j] = 0.0;
-    }
-    let start_face = kin::cup_face(model, &kin::forward(model, base, &q), limb.cup_link).0;
-    let d0 = (start_face - task.target).norm();
-    let eps = (2.0 * d0 / (0.2 * p.steps as f64))
-        .clamp(p.min_step_deg.to_radians(), p.step_deg.to_radians());
-    let q0 = limb.worm.map(|j| q_all[j]);
-    // A cup that starts closer than the clearance (e.g. just released) may not go lower.
-    let floor_of = |n: &Vector3<f64>, pt: &Vector3<f64>| {
-        SURFACE_CLEARANCE.min((start_face - pt).dot(n) - 1e-4)
+    let ctx = PhaseContext {
+        obstacles,
+        sign_oscillating: oscillating,
+        visited: &[],
     };
-    // The moving limb's links that can hit an obstacle, with their parry shapes.
-    let checked: Vec<(usize, parry3d::shape::SharedShape, Isometry3<f64>)> = model
-        .links
-        .iter()
-        .enumerate()
-        .filter(|(li, l)| {
-            !l.collision.is_empty()
-                && model.links[*li]
-                    .parent_joint
-                    .is_some_and(|j| model.joints[j].limb == task.limb)
-        })
-        .flat_map(|(li, l)| {
-            l.collision.iter().map(move |s| {
-                (
-                    li,
-                    crate::kin::shape::shape_of(&s.kind),
-                    s.origin * crate::kin::shape::shape_frame(&s.kind),
-                )
-            })
-        })
-        .collect();
-    let obstacle_poses: Vec<parry3d::math::Pose> = obstacles
-        .iter()
-        .map(|o| crate::kin::convert::pose_to_glam(&o.pose))
-        .collect();
-    let mut evaluate = |genes: &[i8]| -> Eval {
-        let mut cur = q0;
-        let mut e = Eval {
-            path: Vec::with_capacity(p.steps),
-            valid: true,
-            distance: f64::INFINITY,
-            collision: 0.0,
-            travel: 0.0,
-        };
-        for step in genes.chunks(3) {
-            for k in 0..3 {
-                cur[k] += eps * step[k] as f64;
-                e.travel += eps * (step[k] as f64).abs();
-                let jt = &model.joints[limb.worm[k]];
-                if cur[k] < jt.lower || cur[k] > jt.upper {
-                    // The joint restraint invalidates the individual (the paper's "abortion").
-                    e.valid = false;
-                    return e;
-                }
-                q[limb.worm[k]] = cur[k];
-            }
-            let poses = kin::forward(model, base, &q);
-            let face = kin::cup_face(model, &poses, limb.cup_link).0;
-            if task
-                .planes
-                .iter()
-                .any(|(n, pt)| (face - pt).dot(n) < floor_of(n, pt))
-            {
-                e.valid = false;
-                return e;
-            }
-            if let Some((line, out, limit)) = &task.support {
-                if (kin::center_of_mass(model, &poses) - line[0]).dot(out) > *limit {
-                    e.valid = false;
-                    return e;
-                }
-            }
-            if let Some(vs) = vs {
-                for (li, shape, local) in &checked {
-                    let pose = crate::kin::convert::pose_to_glam(&(poses[*li] * local));
-                    for (o, op) in obstacles.iter().zip(&obstacle_poses) {
-                        if let Ok(d) =
-                            parry3d::query::distance(&pose, shape.as_ref(), op, o.shape.as_ref())
-                        {
-                            let d = d.distance as f64;
-                            if d <= 0.0 {
-                                e.valid = false;
-                            }
-                            e.collision += (vs.clearance - d).max(0.0);
-                        }
-                    }
-                }
-            }
-            e.path.push(cur);
-        }
-        e.distance = (kin::cup_face(model, &kin::forward(model, base, &q), limb.cup_link).0
-            - task.target)
-            .norm();
-        e
+    plan_phase_ctx(
+        model,
+        task,
+        p,
+        vs,
+        &VsParams::default(),
+        &ctx,
+        base,
+        q_all,
+        phase,
+        rng,
+    )
+}
+
+/// Whether two active-joint configurations are within `tol` rad on every joint.
+fn close(a: &[f64; 3], b: &[f64; 3], tol: f64) -> bool {
+    (0..3).all(|k| (a[k] - b[k]).abs() <= tol)
+}
+
+/// The GA engine of both variants (Steps 1–5 of one phase). `vs`: the VSGA's parameters
+/// (None: the plain GA); `detect`: the oscillation test's parameters when `vs` is None (the
+/// plain GA runs test (b) as an observer only).
+#[allow(clippy::too_many_arguments)]
+pub fn plan_phase_ctx(
+    model: &RobotModel,
+    task: &ReachTask,
+    p: &GaParams,
+    vs: Option<&VsParams>,
+    detect: &VsParams,
+    ctx: &PhaseContext,
+    base: &Isometry3<f64>,
+    q_all: &[f64],
+    phase: usize,
+    rng: &mut ChaCha8Rng,
+) -> PhasePlan {
+    let test = vs.unwrap_or(detect);
+    let eq5 = vs.filter(|v| v.fitness_eq5);
+    let mut ev = Evaluator::new(
+        model,
+        task,
+        p,
+        ctx.obstacles,
+        eq5.map(|v| v.clearance),
+        base,
+        q_all,
+    );
+    let d0 = ev.start_distance();
+    let fitness = |e: &Eval| match eq5 {
+        Some(v) => fitness_eq5(p, v, e),
+        None => fitness_eq4(p, e),
     };
-    let fitness = |e: &Eval| -> f64 {
-        match vs {
-            None => {
-                if e.valid {
-                    (p.c_max - e.distance).max(0.0)
-                } else {
-                    0.0
-                }
-            }
-            Some(vs) => {
-                // eq. 5: C_max − Σ w_i f_i
-                let d = if e.distance.is_finite() {
-                    e.distance
-                } else {
-                    p.c_max
-                };
-                let f1 = if e.valid { 0.0 } else { 1.0 };
-                (p.c_max
-                    - (vs.w_valid * f1
-                        + vs.w_collision * e.collision
-                        + vs.w_distance * d
-                        + vs.w_step * e.travel))
-                    .max(0.0)
-            }
-        }
-    };
+    let on = |r: VsRule| vs.is_some_and(|v| r.on(v));
     let allele = |r: &mut ChaCha8Rng| r.random_range(-1i8..=1);
+    let n = p.population;
     let n_genes = 3 * p.steps;
-    let random_pop = |rng: &mut ChaCha8Rng,
-                      evaluate: &mut dyn FnMut(&[i8]) -> Eval|
-     -> (Vec<Individual<i8>>, Vec<bool>) {
-        let mut valid = Vec::with_capacity(p.population);
-        let pop = (0..p.population)
-            .map(|_| {
-                let genes: Vec<i8> = (0..n_genes).map(|_| allele(rng)).collect();
-                let e = evaluate(&genes);
-                valid.push(e.valid);
-                Individual {
-                    genes,
-                    fitness: fitness(&e),
-                }
-            })
-            .collect();
-        (pop, valid)
-    };
-    let (mut pop, mut valid) = random_pop(rng, &mut evaluate);
+    // Step 2: a random population; each individual with its evaluation's validity and end.
+    type Meta = (bool, [f64; 3]);
+    let random_pop =
+        |rng: &mut ChaCha8Rng, ev: &mut Evaluator| -> (Vec<Individual<i8>>, Vec<Meta>) {
+            let mut meta = Vec::with_capacity(n);
+            let pop = (0..n)
+                .map(|_| {
+                    let genes: Vec<i8> = (0..n_genes).map(|_| allele(rng)).collect();
+                    let e = ev.eval(&genes);
+                    meta.push((e.valid(), e.end));
+                    Individual {
+                        genes,
+                        fitness: fitness(&e),
+                    }
+                })
+                .collect();
+            (pop, meta)
+        };
+    let (mut pop, mut meta) = random_pop(rng, &mut ev);
     let mut stats = Vec::with_capacity(p.generations);
-    for g in 0..p.generations {
-        let mut rules = Vec::new();
-        let elite = pop[ga::best(&pop)].clone();
-        let use_expectation = vs.is_some_and(|v| v.expectation_selection);
-        let mut next = if use_expectation {
-            rules.push("expectation_selection".to_string());
-            ga::reproduce_expectation(&pop, p.population, rng)
+    let mut rules_acted = [0usize; 4];
+    let mut revisits = 0;
+    // Distinct consecutive elites of this phase (their path ends).
+    let mut elites: Vec<[f64; 3]> = Vec::new();
+    let tol = test.revisit_deg.to_radians();
+    let adaptive = vs.map(|v| {
+        (
+            Adaptive {
+                p0: p.pc,
+                k: v.k_c,
+                p_min: v.pc_min,
+                p_max: v.pc_max,
+            },
+            Adaptive {
+                p0: p.pm,
+                k: v.k_cm,
+                p_min: v.pm_min,
+                p_max: v.pm_max,
+            },
+        )
+    });
+    // Where the elitist model put the elite: it stays the elite unless strictly beaten (a
+    // tie does not make the elite jump to another configuration).
+    let mut elite_slot: Option<usize> = None;
+    // The phase's evaluation budget (GaParams::generations): the same for every variant.
+    let budget = n * (p.generations + 1);
+    let mut g = 0;
+    while ev.evaluations + n <= budget {
+        let mut acted = [false; 4];
+        let e = match (ga::best(&pop), elite_slot) {
+            (b, Some(s)) if pop[s].fitness >= pop[b].fitness => s,
+            (b, _) => b,
+        };
+        let (elite, elite_meta) = (pop[e].clone(), meta[e]);
+        // Oscillation test (b): the elite goes back to an earlier configuration.
+        let mut revisit = false;
+        if test.oscillation_revisit {
+            let end = elite_meta.1;
+            let new_elite = elites.last().is_none_or(|l| !close(l, &end, tol));
+            revisit = ctx.visited.iter().any(|v| close(v, &end, tol))
+                || (new_elite && elites.iter().rev().skip(1).any(|v| close(v, &end, tol)));
+            if new_elite {
+                elites.push(end);
+            }
+        }
+        revisits += revisit as usize;
+        let oscillating = ctx.sign_oscillating || revisit;
+        // Step 4: reproduction, crossover, mutation.
+        let (_, f_mean_now, _) = ga::stats(&pop);
+        let mut next = if on(VsRule::ExpectationSelection) && f_mean_now > 0.0 {
+            acted[VsRule::ExpectationSelection.index()] = true;
+            ga::reproduce_expectation(&pop, n, rng)
         } else {
-            ga::reproduce_proportional(&pop, p.population, rng)
+            ga::reproduce_proportional(&pop, n, rng)
         };
         let (f_best, f_mean, f_worst) = ga::stats(&next);
-        let adaptive = vs.filter(|v| v.adaptive);
         let (mut pc_used, mut pm_used) = (p.pc, p.pm);
-        match adaptive {
+        match adaptive.filter(|_| on(VsRule::AdaptiveRates)) {
             None => {
                 ga::crossover_pool(&mut next, p.pc, rng);
                 for ind in next.iter_mut() {
                     ga::mutate(&mut ind.genes, p.pm, rng, allele);
                 }
             }
-            Some(v) => {
-                rules.push("adaptive_pc_pm".to_string());
+            Some((ac, am)) => {
+                acted[VsRule::AdaptiveRates.index()] = f_best > f_worst;
                 // Random pairs; each crosses with the Pc of eq. 8 for its fitter parent.
                 let mut order: Vec<usize> = (0..next.len()).collect();
                 for i in (1..order.len()).rev() {
@@ -254,8 +295,7 @@ pub fn plan_phase_with(
                 let (mut pc_sum, mut pc_n) = (0.0, 0);
                 for pair in order.chunks_exact(2) {
                     let f = next[pair[0]].fitness.max(next[pair[1]].fitness);
-                    let pc =
-                        ga::adaptive_probability(p.pc, f, f_worst, f_best, f_mean, v.k_c, v.pc_min);
+                    let pc = ga::adaptive_probability(&ac, f, f_worst, f_best, f_mean);
                     pc_sum += pc;
                     pc_n += 1;
                     if rng.random_bool(pc) && n_genes >= 2 {
@@ -268,15 +308,7 @@ pub fn plan_phase_with(
                 }
                 let mut pm_sum = 0.0;
                 for ind in next.iter_mut() {
-                    let pm = ga::adaptive_probability(
-                        p.pm,
-                        ind.fitness,
-                        f_worst,
-                        f_best,
-                        f_mean,
-                        v.k_cm,
-                        v.pm_min,
-                    );
+                    let pm = ga::adaptive_probability(&am, ind.fitness, f_worst, f_best, f_mean);
                     pm_sum += pm;
                     ga::mutate(&mut ind.genes, pm, rng, allele);
                 }
@@ -284,38 +316,56 @@ pub fn plan_phase_with(
                 pm_used = pm_sum / next.len().max(1) as f64;
             }
         }
-        valid.clear();
+        // Step 3 for the new generation.
+        let mut next_meta = Vec::with_capacity(n);
         for ind in next.iter_mut() {
-            let e = evaluate(&ind.genes);
-            valid.push(e.valid);
+            let e = ev.eval(&ind.genes);
+            next_meta.push((e.valid(), e.end));
             ind.fitness = fitness(&e);
         }
-        if oscillating && vs.is_some_and(|v| v.abandon_elitism) {
-            rules.push("abandon_elitism".to_string());
-        } else {
-            // Elitist model: the best so far replaces the worst of the new generation.
-            let worst = next
-                .iter()
-                .enumerate()
-                .min_by(|a, b| a.1.fitness.total_cmp(&b.1.fitness))
-                .map(|(i, _)| i)
-                .unwrap_or(0);
+        elite_slot = None;
+        if oscillating && on(VsRule::AbandonElitism) {
+            acted[VsRule::AbandonElitism.index()] = true;
+        } else if let Some(worst) =
+            (0..next.len()).min_by(|a, b| next[*a].fitness.total_cmp(&next[*b].fitness))
+        {
+            // Elitist model: the best so far replaces the worst of the new generation,
+            // with its own validity.
             next[worst] = elite;
-            valid[worst] = true;
+            next_meta[worst] = elite_meta;
+            elite_slot = Some(worst);
         }
+        let aborted = next_meta.iter().filter(|m| !m.0).count();
         pop = next;
-        if let Some(v) = vs.filter(|v| v.repopulate) {
-            let invalid = valid.iter().filter(|ok| !**ok).count();
-            if invalid as f64 >= v.abort_fraction * p.population as f64 {
-                rules.push("repopulate".to_string());
-                let keep = pop[ga::best(&pop)].clone();
-                let (fresh, fresh_valid) = random_pop(rng, &mut evaluate);
-                pop = fresh;
-                valid = fresh_valid;
-                pop[0] = keep;
+        meta = next_meta;
+        // A re-population costs a population's evaluations; it happens only while the
+        // budget leaves a generation to evolve the new population.
+        if on(VsRule::Repopulate)
+            && vs.is_some_and(|v| aborted as f64 >= v.abort_fraction * n as f64)
+            && ev.evaluations + 2 * n <= budget
+        {
+            acted[VsRule::Repopulate.index()] = true;
+            let keep = vs.is_some_and(|v| v.repopulate_keep_elite);
+            let b = ga::best(&pop);
+            let (best, best_meta) = (pop[b].clone(), meta[b]);
+            let (fresh, fresh_meta) = random_pop(rng, &mut ev);
+            pop = fresh;
+            meta = fresh_meta;
+            elite_slot = None;
+            if keep && !pop.is_empty() {
+                pop[0] = best;
+                meta[0] = best_meta;
+                elite_slot = Some(0);
             }
         }
         let (b, m, w) = ga::stats(&pop);
+        let mut rules = Vec::new();
+        for r in VsRule::ALL {
+            if acted[r.index()] {
+                rules_acted[r.index()] += 1;
+                rules.push(r.name().to_string());
+            }
+        }
         stats.push(GenerationStat {
             phase,
             generation: g,
@@ -325,24 +375,31 @@ pub fn plan_phase_with(
             pc: pc_used,
             pm: pm_used,
             rules,
+            aborted,
         });
+        g += 1;
     }
+    let evaluations = ev.evaluations;
     // The plan is the fittest valid individual (none: stay).
-    let mut order: Vec<usize> = (0..pop.len()).collect();
+    let mut order: Vec<usize> = (0..pop.len()).filter(|&i| meta[i].0).collect();
     order.sort_by(|a, b| pop[*b].fitness.total_cmp(&pop[*a].fitness));
-    for i in order {
-        let e = evaluate(&pop[i].genes);
-        if e.valid {
-            return PhasePlan {
-                path: e.path,
-                distance: e.distance,
-                generations: stats,
-            };
-        }
+    if let Some(&i) = order.first() {
+        let e = ev.eval(&pop[i].genes);
+        return PhasePlan {
+            path: e.path,
+            distance: e.distance,
+            generations: stats,
+            rules: rules_acted,
+            revisits,
+            evaluations,
+        };
     }
     PhasePlan {
         path: Vec::new(),
         distance: d0,
         generations: stats,
+        rules: rules_acted,
+        revisits,
+        evaluations,
     }
 }

@@ -2,7 +2,7 @@
 //! phase at a time, each carried out by the executor before the next is planned from
 //! where the limb is.
 
-use super::{plan_phase_with, GaParams, GenerationStat, VsParams};
+use super::{plan_phase_ctx, GaParams, GenerationStat, PhaseContext, VsParams, VsRule};
 use crate::kin::check::KnownObstacle;
 use crate::plan::reach::{self, ReachStage, ReachTask};
 use crate::plan::step::{LimbPath, Polyline, Settle, Step, SwingPath};
@@ -21,7 +21,12 @@ pub struct ProgressiveGa {
     /// Obstacles perception has reported (set by `solve`).
     known: Vec<KnownObstacle>,
     /// The cup's distance to the target at the start of each phase (m).
-    phase_distances: Vec<f64>,
+    pub phase_distances: Vec<f64>,
+    /// Where the limb started each phase (active joints, rad).
+    phase_starts: Vec<[f64; 3]>,
+    /// The oscillation test's parameters when the planner is the plain GA (it observes,
+    /// it cannot act).
+    detect: VsParams,
     /// How often the oscillation test fired.
     pub oscillations: usize,
     rng: ChaCha8Rng,
@@ -56,6 +61,8 @@ impl ProgressiveGa {
             vs: None,
             known: Vec::new(),
             phase_distances: Vec::new(),
+            phase_starts: Vec::new(),
+            detect: VsParams::default(),
             oscillations: 0,
             rng: ChaCha8Rng::seed_from_u64(seed),
             stage: ReachStage::Prep,
@@ -142,33 +149,52 @@ impl Planner for ProgressiveGa {
         }
         let t0 = std::time::Instant::now();
         self.phase_distances.push(d);
-        let mut oscillating = false;
-        if let Some(v) = &self.vs {
-            let n = self.phase_distances.len();
-            if n > v.oscillation_phases
-                && self.phase_distances[n - 1 - v.oscillation_phases] - d < v.oscillation_mm * 1e-3
-            {
-                oscillating = true;
-                self.oscillations += 1;
-                report.events.push(PlanEvent::Oscillation {
-                    phase: self.phase,
-                    elitism_abandoned: v.abandon_elitism,
-                });
-            }
-        }
+        self.phase_starts.push(here);
+        let test = self.vs.unwrap_or(self.detect);
+        let sign = test.oscillation_sign
+            && sign_changes(
+                &self.phase_distances,
+                test.oscillation_window,
+                test.oscillation_mm * 1e-3,
+            ) >= test.oscillation_sign_changes;
+        let n = self.phase_starts.len();
+        let from = n.saturating_sub(1 + test.oscillation_window);
+        let visited = self.phase_starts[from..n - 1].to_vec();
         let base = problem.plan_base;
-        let plan = plan_phase_with(
+        let plan = plan_phase_ctx(
             model,
             &self.task,
             &self.params,
             self.vs.as_ref(),
-            &self.known,
-            oscillating,
+            &self.detect,
+            &PhaseContext {
+                obstacles: &self.known,
+                sign_oscillating: sign,
+                visited: &visited,
+            },
             &base,
             problem.targets,
             self.phase,
             &mut self.rng,
         );
+        if sign || plan.revisits > 0 {
+            self.oscillations += 1;
+            report.events.push(PlanEvent::Oscillation {
+                phase: self.phase,
+                sign,
+                revisits: plan.revisits,
+                elitism_abandoned: plan.rules[VsRule::AbandonElitism.index()],
+            });
+        }
+        for r in VsRule::ALL {
+            if plan.rules[r.index()] > 0 {
+                report.events.push(PlanEvent::RuleActed {
+                    phase: self.phase,
+                    rule: r,
+                    generations: plan.rules[r.index()],
+                });
+            }
+        }
         let took = t0.elapsed().as_secs_f64();
         self.phase_times.push(took);
         report.plan_time = Some(took);
@@ -176,6 +202,7 @@ impl Planner for ProgressiveGa {
             phase: self.phase,
             distance: d,
             plan_distance: plan.distance,
+            evaluations: plan.evaluations,
         });
         report
             .telemetry
@@ -201,4 +228,19 @@ impl Planner for ProgressiveGa {
             approach: None,
         }])
     }
+}
+
+/// How often the phase distance changed sign over the last `window` changes: of the
+/// changes d_k − d_(k−1) of the distances `d` (m, one per phase), those of at least `min`
+/// in size, in order, and the number of times two successive ones differ in sign
+/// (oscillation test (a), `VsParams::oscillation_sign`).
+pub fn sign_changes(d: &[f64], window: usize, min: f64) -> usize {
+    let from = d.len().saturating_sub(window + 1);
+    let signs: Vec<bool> = d[from..]
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|x| x.abs() >= min)
+        .map(|x| x > 0.0)
+        .collect();
+    signs.windows(2).filter(|w| w[0] != w[1]).count()
 }

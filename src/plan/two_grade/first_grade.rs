@@ -453,6 +453,7 @@ pub fn first_grade(mp: &MoveProblem, p: &TwoGradeParams, rng: &mut ChaCha8Rng) -
             pc: p.pc,
             pm: p.pm,
             rules: Vec::new(),
+            aborted: pop.iter().filter(|x| !x.1.valid()).count(),
         });
     };
     while new_popu.len() < p.new_popu.max(1) && used < inner_budget {
