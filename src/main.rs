@@ -72,14 +72,24 @@ enum Cmd {
     Compare {
         /// Scenario file with a reach task ([task.reach]).
         scenario: PathBuf,
-        /// Comma-separated planners of a reach task.
+        /// Comma-separated planners of a reach task, or VSGA ablations (vsga-no-abandon,
+        /// vsga-no-expectation, vsga-no-repopulate, vsga-no-adaptive, vsga-no-rules,
+        /// vsga-rules-only-fitness4, vsga-only-RULE, vsga-keep-elite).
         #[arg(
             long,
             default_value = "progressive_ga,vsga",
             value_delimiter = ',',
-            value_parser = PossibleValuesParser::new(trilimb::batch::compare::REACH_PLANNERS)
+            value_parser = PossibleValuesParser::new(trilimb::batch::compare::variant_names())
         )]
         planners: Vec<String>,
+        /// Run on the model alone: the real executor with ideal tracking, no physics (no
+        /// cup can be lost); judged on reaching the target without touching an obstacle.
+        #[arg(long)]
+        kinematic: bool,
+        /// Factor on the cups' holding limits (pull-off, shear, peel), so that stance-cup
+        /// physics does not decide the comparison (0.001 to 1000).
+        #[arg(long, default_value = "1", value_parser = parse::scale)]
+        cup_limit_scale: f64,
         /// Seeds FIRST..=LAST (both included), or one seed.
         #[arg(long, default_value = "0..=9", value_parser = parse::seed_range)]
         seeds: (u64, u64),
@@ -265,8 +275,19 @@ fn main() -> ExitCode {
             scenario,
             planners,
             seeds,
+            kinematic,
+            cup_limit_scale,
             json,
-        } => trilimb::cli::compare(&scenario, &planners, seeds, json),
+        } => trilimb::cli::compare(
+            &scenario,
+            &planners,
+            seeds,
+            trilimb::batch::compare::CompareOptions {
+                kinematic,
+                cup_limit_scale,
+            },
+            json,
+        ),
     };
     ExitCode::from(code)
 }

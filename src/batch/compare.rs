@@ -1,15 +1,209 @@
-//! `trilimb compare`: one scenario under several planners and seeds, side by side.
+//! `trilimb compare`: one reach scenario under several planners and seeds, side by side,
+//! physically (the whole run) or on the model alone (`--kinematic`,
+//! [`super::kinematic`]). A planner is named as a [`Variant`]: a reach planner, or the
+//! variable-structure GA with some of its rules switched off (the ablations of the
+//! paper's four rules).
 
+use super::kinematic::run_kinematic;
+use super::sweep::wilson;
 use crate::model::RobotModel;
-use crate::run::{run, RunOptions};
+use crate::plan::config::PlannerConfig;
+use crate::plan::progressive_ga::{VsParams, VsRule};
+use crate::plan::{PlanEvent, PlannerKind};
+use crate::run::{run, EventKind, RunOptions};
 use crate::scenario::Scenario;
 use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// A planner `compare` can run: a reach planner, with an edit of the VSGA's rules.
+#[derive(Debug, Clone, Copy)]
+pub struct Variant {
+    pub name: &'static str,
+    pub kind: PlannerKind,
+    /// What the variant changes in the scenario's `[task.vsga]` (VSGA variants only).
+    pub edit: Option<fn(&mut VsParams)>,
+    pub doc: &'static str,
+}
+
+fn rules_off(v: &mut VsParams) {
+    v.abandon_elitism = false;
+    v.expectation_selection = false;
+    v.repopulate = false;
+    v.adaptive = false;
+}
+
+/// Every planner `compare` takes, by name.
+pub const VARIANTS: [Variant; 14] = [
+    Variant {
+        name: "progressive_ga",
+        kind: PlannerKind::ProgressiveGa,
+        edit: None,
+        doc: "the plain progressive GA: eq. 4, no rules",
+    },
+    Variant {
+        name: "vsga",
+        kind: PlannerKind::Vsga,
+        edit: None,
+        doc: "the variable-structure GA: eq. 5 and the four rules",
+    },
+    Variant {
+        name: "rrt_connect",
+        kind: PlannerKind::RrtConnect,
+        edit: None,
+        doc: "the baseline: RRT-Connect",
+    },
+    Variant {
+        name: "vsga-no-abandon",
+        kind: PlannerKind::Vsga,
+        edit: Some(|v| v.abandon_elitism = false),
+        doc: "the VSGA without rule 1 (abandon the elitist model)",
+    },
+    Variant {
+        name: "vsga-no-expectation",
+        kind: PlannerKind::Vsga,
+        edit: Some(|v| v.expectation_selection = false),
+        doc: "the VSGA without rule 2 (expectation selection)",
+    },
+    Variant {
+        name: "vsga-no-repopulate",
+        kind: PlannerKind::Vsga,
+        edit: Some(|v| v.repopulate = false),
+        doc: "the VSGA without rule 3 (random re-population)",
+    },
+    Variant {
+        name: "vsga-no-adaptive",
+        kind: PlannerKind::Vsga,
+        edit: Some(|v| v.adaptive = false),
+        doc: "the VSGA without rule 4 (adaptive Pc, Pm)",
+    },
+    Variant {
+        name: "vsga-no-rules",
+        kind: PlannerKind::Vsga,
+        edit: Some(rules_off),
+        doc: "eq. 5 alone: the plain GA with the VSGA's fitness",
+    },
+    Variant {
+        name: "vsga-rules-only-fitness4",
+        kind: PlannerKind::Vsga,
+        edit: Some(|v| v.fitness_eq5 = false),
+        doc: "the four rules alone: the plain GA's eq. 4 with the VSGA's rules",
+    },
+    Variant {
+        name: "vsga-only-abandon",
+        kind: PlannerKind::Vsga,
+        edit: Some(|v| {
+            rules_off(v);
+            v.abandon_elitism = true;
+        }),
+        doc: "eq. 5 and rule 1 only",
+    },
+    Variant {
+        name: "vsga-only-expectation",
+        kind: PlannerKind::Vsga,
+        edit: Some(|v| {
+            rules_off(v);
+            v.expectation_selection = true;
+        }),
+        doc: "eq. 5 and rule 2 only",
+    },
+    Variant {
+        name: "vsga-only-repopulate",
+        kind: PlannerKind::Vsga,
+        edit: Some(|v| {
+            rules_off(v);
+            v.repopulate = true;
+        }),
+        doc: "eq. 5 and rule 3 only",
+    },
+    Variant {
+        name: "vsga-only-adaptive",
+        kind: PlannerKind::Vsga,
+        edit: Some(|v| {
+            rules_off(v);
+            v.adaptive = true;
+        }),
+        doc: "eq. 5 and rule 4 only",
+    },
+    Variant {
+        name: "vsga-keep-elite",
+        kind: PlannerKind::Vsga,
+        edit: Some(|v| v.repopulate_keep_elite = true),
+        doc: "the VSGA whose re-population keeps the best individual",
+    },
+];
+
+/// The names of [`VARIANTS`], for the command line.
+pub fn variant_names() -> Vec<&'static str> {
+    VARIANTS.iter().map(|v| v.name).collect()
+}
+
+/// The variant of a name.
+pub fn variant(name: &str) -> Option<Variant> {
+    VARIANTS.iter().copied().find(|v| v.name == name)
+}
+
+impl Variant {
+    /// The planner configuration of `sc` with this variant's planner and rule edit.
+    pub fn config(&self, sc: &Scenario) -> crate::error::Result<PlannerConfig> {
+        let mut cfg = PlannerConfig::of(sc)?;
+        cfg.kind = self.kind;
+        if let Some(edit) = self.edit {
+            edit(&mut cfg.vsga);
+        }
+        Ok(cfg)
+    }
+
+    /// `sc` as a scenario file that runs this variant: `task.planner` and every
+    /// `[task.vsga]` value the variant sets, written into its text (the runner reads the
+    /// parameter tables from the text).
+    pub fn scenario(&self, sc: &Scenario) -> crate::error::Result<Scenario> {
+        let cfg = self.config(sc)?;
+        let mut doc: toml::Table = toml::from_str(&sc.text)
+            .map_err(|e| crate::error::toml_error(&sc.path, &sc.text, &e))?;
+        let task = doc
+            .entry("task")
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        if let toml::Value::Table(t) = task {
+            t.insert("planner".into(), self.kind.name().into());
+            if self.edit.is_some() {
+                // The file's own [task.vsga] values stay; the rule switches are the
+                // variant's (they are all it edits).
+                let mut vs = match t.get("vsga") {
+                    Some(toml::Value::Table(v)) => v.clone(),
+                    _ => toml::Table::new(),
+                };
+                let v = &cfg.vsga;
+                for (k, b) in [
+                    ("fitness_eq5", v.fitness_eq5),
+                    ("abandon_elitism", v.abandon_elitism),
+                    ("oscillation_sign", v.oscillation_sign),
+                    ("oscillation_revisit", v.oscillation_revisit),
+                    ("expectation_selection", v.expectation_selection),
+                    ("repopulate", v.repopulate),
+                    ("repopulate_keep_elite", v.repopulate_keep_elite),
+                    ("adaptive", v.adaptive),
+                ] {
+                    vs.insert(k.into(), toml::Value::Boolean(b));
+                }
+                t.insert("vsga".into(), toml::Value::Table(vs));
+            }
+        }
+        let text = toml::to_string(&doc).map_err(|e| {
+            crate::error::BadInput::new(&sc.path, "task", format!("cannot write: {e}"))
+        })?;
+        let mut out = Scenario::parse(&sc.path, text)?;
+        out.task.planner = self.kind.name().to_string();
+        Ok(out)
+    }
+}
 
 /// One run of the comparison.
 #[derive(Debug, Clone, Serialize)]
 pub struct CompareRun {
     pub planner: String,
     pub seed: u64,
+    /// `physical` or `kinematic`.
+    pub mode: &'static str,
     pub passed: bool,
     pub failed_criteria: Vec<String>,
     /// s
@@ -18,8 +212,19 @@ pub struct CompareRun {
     pub cup_path_length: f64,
     /// rad
     pub joint_travel: f64,
+    /// m, the smallest robot–obstacle clearance (None: no obstacle)
+    pub min_clearance: Option<f64>,
+    /// Phases in which the oscillation test fired.
     pub oscillations: usize,
+    /// Per rule: generations in which it acted, summed over the run.
+    pub rule_generations: BTreeMap<String, usize>,
+    /// Per rule: phases in which it acted at least once.
+    pub rule_phases: BTreeMap<String, usize>,
+    /// m: the cup's distance to the target at the start of each GA phase.
+    pub phase_distances: Vec<f64>,
     pub phases: usize,
+    /// Individuals the GA phases evaluated, summed over the run (the search's cost).
+    pub evaluations: usize,
     /// ms, mean wall time of a planning phase
     pub plan_ms_per_phase: f64,
 }
@@ -31,12 +236,29 @@ pub struct CompareSummary {
     pub runs: usize,
     pub passed: usize,
     pub success_rate: f64,
+    /// 95% Wilson interval of the success rate.
+    pub success_low: f64,
+    pub success_high: f64,
     /// Means over the passing runs (s, m, rad).
     pub time_to_target: Option<f64>,
+    /// s: median time to target over the passing runs, with its 95% interval
+    /// ([`median_interval`]): [low, median, high].
+    pub time_to_target_median: Option<[f64; 3]>,
+    /// m: median over all runs of the last GA phase's distance to the target, with its 95%
+    /// interval: [low, median, high].
+    pub final_distance_median: Option<[f64; 3]>,
+    /// Mean individuals evaluated per GA phase (equal for every GA variant: the budget).
+    pub evaluations_per_phase: f64,
     pub cup_path_length: Option<f64>,
     pub joint_travel: Option<f64>,
-    /// Total over all runs.
+    /// Total over all runs, and runs with at least one.
     pub oscillations: usize,
+    pub runs_oscillating: usize,
+    /// Per rule: generations it acted in, mean per run.
+    pub rule_generations_per_run: BTreeMap<String, f64>,
+    /// Mean over all runs: phases planned, and the last phase's distance (m).
+    pub phases_per_run: f64,
+    pub final_distance: Option<f64>,
     /// ms, mean over all phases of all runs
     pub plan_ms_per_phase: f64,
 }
@@ -45,103 +267,266 @@ fn mean(v: &[f64]) -> Option<f64> {
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
 
-/// The planners `compare` takes: those of a reach task.
-pub const REACH_PLANNERS: [&str; 3] = ["progressive_ga", "vsga", "rrt_connect"];
+/// The median of `v` with a distribution-free 95% interval: `[low, median, high]`, low and
+/// high the order statistics of ranks n/2 ∓ 0.98·√n (the normal approximation to the
+/// binomial(n, ½) law of how many values fall below the true median), clamped to the sample.
+/// None for an empty sample.
+pub fn median_interval(v: &[f64]) -> Option<[f64; 3]> {
+    if v.is_empty() {
+        return None;
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    let med = if n % 2 == 1 {
+        s[n / 2]
+    } else {
+        (s[n / 2 - 1] + s[n / 2]) / 2.0
+    };
+    let half = 0.98 * (n as f64).sqrt();
+    let lo = ((n as f64 / 2.0 - half).floor().max(1.0) as usize).min(n) - 1;
+    let hi = ((n as f64 / 2.0 + 1.0 + half).ceil() as usize).clamp(1, n) - 1;
+    Some([s[lo], med, s[hi]])
+}
 
-/// Runs `sc` with each planner for each seed, one run per core at a time (each run is
-/// deterministic; the order of results is planner then seed).
+/// What a run's planner events say: oscillations, rule counts, the phase distances.
+fn from_events<'a>(events: impl Iterator<Item = &'a PlanEvent>, r: &mut CompareRun) {
+    for e in events {
+        match e {
+            PlanEvent::Oscillation { .. } => r.oscillations += 1,
+            PlanEvent::RuleActed {
+                rule, generations, ..
+            } => {
+                *r.rule_generations.entry(rule.name().into()).or_default() += generations;
+                *r.rule_phases.entry(rule.name().into()).or_default() += 1;
+            }
+            PlanEvent::GaPhase {
+                distance,
+                evaluations,
+                ..
+            } => {
+                r.phase_distances.push(*distance);
+                r.evaluations += evaluations;
+            }
+            _ => {}
+        }
+    }
+}
+
+/// How `compare` runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CompareOptions {
+    /// On the model alone ([`super::kinematic`]).
+    pub kinematic: bool,
+    /// Factor on the cups' holding limits (pull-off, shear, peel), so that stance-cup
+    /// physics does not decide a physical comparison; 1: the model's own.
+    pub cup_limit_scale: f64,
+}
+
+impl Default for CompareOptions {
+    fn default() -> Self {
+        CompareOptions {
+            kinematic: false,
+            cup_limit_scale: 1.0,
+        }
+    }
+}
+
+/// Runs `sc` physically with each variant for each seed (see [`compare_with`]); a variant
+/// the scenario cannot take gives no runs.
 pub fn compare(
     model: &RobotModel,
     sc: &Scenario,
     planners: &[String],
     seeds: &[u64],
 ) -> (Vec<CompareRun>, Vec<CompareSummary>) {
-    compare_with(model, sc, planners, seeds, &|_, _, _| {})
+    compare_with(
+        model,
+        sc,
+        planners,
+        seeds,
+        CompareOptions::default(),
+        &|_, _, _| {},
+    )
+    .unwrap_or_default()
 }
 
-/// [`compare`], calling `on_run(run, finished, total)` as each run finishes (in whatever
-/// order they finish).
+/// Runs `sc` with each variant for each seed, one run per core at a time (each run is
+/// deterministic; the order of results is variant then seed), calling `on_run(run,
+/// finished, total)` as each run finishes (in whatever order they finish). Err: a
+/// variant the scenario cannot take.
 pub fn compare_with(
     model: &RobotModel,
     sc: &Scenario,
     planners: &[String],
     seeds: &[u64],
+    opts: CompareOptions,
     on_run: &(dyn Fn(&CompareRun, usize, usize) + Sync),
-) -> (Vec<CompareRun>, Vec<CompareSummary>) {
+) -> Result<(Vec<CompareRun>, Vec<CompareSummary>), String> {
     use rayon::prelude::*;
-    let jobs: Vec<(String, u64)> = planners
-        .iter()
-        .flat_map(|p| seeds.iter().map(move |s| (p.clone(), *s)))
+    let kinematic = opts.kinematic;
+    let mut scaled = model.clone();
+    scaled.cup.pull_off *= opts.cup_limit_scale;
+    scaled.cup.shear *= opts.cup_limit_scale;
+    scaled.cup.peel *= opts.cup_limit_scale;
+    let model = &scaled;
+    let mut setups = Vec::new();
+    for p in planners {
+        let v = variant(p).ok_or_else(|| {
+            format!(
+                "unknown planner '{p}' (available: {})",
+                variant_names().join(", ")
+            )
+        })?;
+        let cfg = v.config(sc).map_err(|e| e.to_string())?;
+        let scenario = if kinematic {
+            sc.clone()
+        } else {
+            v.scenario(sc).map_err(|e| e.to_string())?
+        };
+        setups.push((p.clone(), cfg, scenario));
+    }
+    let jobs: Vec<(usize, u64)> = (0..setups.len())
+        .flat_map(|i| seeds.iter().map(move |s| (i, *s)))
         .collect();
     let finished = std::sync::atomic::AtomicUsize::new(0);
-    let runs: Vec<CompareRun> = jobs
+    let runs: Result<Vec<CompareRun>, String> = jobs
         .par_iter()
         .with_max_len(1)
-        .map(|(planner, seed)| {
-            let mut s = sc.clone();
-            s.task.planner = planner.clone();
-            let r = run(
-                model,
-                &s,
-                &RunOptions {
-                    seed: Some(*seed),
-                    ..RunOptions::default()
-                },
-            );
-            let m = &r.metrics;
-            let out = CompareRun {
-                planner: planner.clone(),
-                seed: *seed,
-                passed: r.verdict.passed(),
-                failed_criteria: r.verdict.failed_measured(),
-                time_to_target: m.reach_time,
-                cup_path_length: m.cup_path_length,
-                joint_travel: m.joint_travel,
-                oscillations: m.oscillations,
-                phases: m.plan_times.len(),
-                plan_ms_per_phase: mean(&m.plan_times).unwrap_or(0.0) * 1e3,
+        .map(|&(i, seed)| {
+            let (name, cfg, s) = &setups[i];
+            let mut out = CompareRun {
+                planner: name.clone(),
+                seed,
+                mode: if kinematic { "kinematic" } else { "physical" },
+                passed: false,
+                failed_criteria: Vec::new(),
+                time_to_target: None,
+                cup_path_length: 0.0,
+                joint_travel: 0.0,
+                min_clearance: None,
+                oscillations: 0,
+                rule_generations: BTreeMap::new(),
+                rule_phases: BTreeMap::new(),
+                phase_distances: Vec::new(),
+                phases: 0,
+                evaluations: 0,
+                plan_ms_per_phase: 0.0,
             };
+            if kinematic {
+                let k = run_kinematic(model, s, cfg, seed)?;
+                out.passed = k.passed;
+                out.failed_criteria = k.failure.into_iter().collect();
+                out.time_to_target = k.reach_time;
+                out.cup_path_length = k.cup_path_length;
+                out.joint_travel = k.joint_travel;
+                out.min_clearance = k.min_clearance.is_finite().then_some(k.min_clearance);
+                out.phases = k.plan_times.len();
+                out.plan_ms_per_phase = mean(&k.plan_times).unwrap_or(0.0) * 1e3;
+                from_events(k.events.iter().map(|(_, e)| e), &mut out);
+            } else {
+                let r = run(
+                    model,
+                    s,
+                    &RunOptions {
+                        seed: Some(seed),
+                        ..RunOptions::default()
+                    },
+                );
+                let m = &r.metrics;
+                out.passed = r.verdict.passed();
+                out.failed_criteria = r.verdict.failed_measured();
+                out.time_to_target = m.reach_time;
+                out.cup_path_length = m.cup_path_length;
+                out.joint_travel = m.joint_travel;
+                out.min_clearance = m.min_clearance.is_finite().then_some(m.min_clearance);
+                out.phases = m.plan_times.len();
+                out.plan_ms_per_phase = mean(&m.plan_times).unwrap_or(0.0) * 1e3;
+                from_events(
+                    r.events.iter().filter_map(|e| match &e.kind {
+                        EventKind::Plan(p) => Some(p),
+                        _ => None,
+                    }),
+                    &mut out,
+                );
+            }
             let n = finished.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
             on_run(&out, n, jobs.len());
-            out
+            Ok(out)
         })
         .collect();
-    let summaries = planners
+    let runs = runs?;
+    let summaries = planners.iter().map(|p| summary(p, &runs)).collect();
+    Ok((runs, summaries))
+}
+
+fn summary(p: &str, runs: &[CompareRun]) -> CompareSummary {
+    let rs: Vec<&CompareRun> = runs.iter().filter(|r| r.planner == p).collect();
+    let ok: Vec<&&CompareRun> = rs.iter().filter(|r| r.passed).collect();
+    let total_phases: usize = rs.iter().map(|r| r.phases).sum();
+    let plan_ms = if total_phases > 0 {
+        rs.iter()
+            .map(|r| r.plan_ms_per_phase * r.phases as f64)
+            .sum::<f64>()
+            / total_phases as f64
+    } else {
+        0.0
+    };
+    let (lo, hi) = wilson(ok.len() as u64, rs.len() as u64);
+    let n = rs.len().max(1) as f64;
+    let rule_generations_per_run = VsRule::ALL
         .iter()
-        .map(|p| {
-            let rs: Vec<&CompareRun> = runs.iter().filter(|r| &r.planner == p).collect();
-            let ok: Vec<&&CompareRun> = rs.iter().filter(|r| r.passed).collect();
-            let total_phases: usize = rs.iter().map(|r| r.phases).sum();
-            let plan_ms = if total_phases > 0 {
-                rs.iter()
-                    .map(|r| r.plan_ms_per_phase * r.phases as f64)
-                    .sum::<f64>()
-                    / total_phases as f64
-            } else {
-                0.0
-            };
-            CompareSummary {
-                planner: p.clone(),
-                runs: rs.len(),
-                passed: ok.len(),
-                success_rate: if rs.is_empty() {
-                    0.0
-                } else {
-                    ok.len() as f64 / rs.len() as f64
-                },
-                time_to_target: mean(
-                    &ok.iter()
-                        .filter_map(|r| r.time_to_target)
-                        .collect::<Vec<_>>(),
-                ),
-                cup_path_length: mean(&ok.iter().map(|r| r.cup_path_length).collect::<Vec<_>>()),
-                joint_travel: mean(&ok.iter().map(|r| r.joint_travel).collect::<Vec<_>>()),
-                oscillations: rs.iter().map(|r| r.oscillations).sum(),
-                plan_ms_per_phase: plan_ms,
-            }
+        .map(|r| {
+            let total: usize = rs
+                .iter()
+                .filter_map(|x| x.rule_generations.get(r.name()))
+                .sum();
+            (r.name().to_string(), total as f64 / n)
         })
         .collect();
-    (runs, summaries)
+    CompareSummary {
+        planner: p.to_string(),
+        runs: rs.len(),
+        passed: ok.len(),
+        success_rate: if rs.is_empty() {
+            0.0
+        } else {
+            ok.len() as f64 / rs.len() as f64
+        },
+        success_low: lo,
+        success_high: hi,
+        time_to_target: mean(
+            &ok.iter()
+                .filter_map(|r| r.time_to_target)
+                .collect::<Vec<_>>(),
+        ),
+        time_to_target_median: median_interval(
+            &ok.iter()
+                .filter_map(|r| r.time_to_target)
+                .collect::<Vec<_>>(),
+        ),
+        final_distance_median: median_interval(
+            &rs.iter()
+                .filter_map(|r| r.phase_distances.last().copied())
+                .collect::<Vec<_>>(),
+        ),
+        evaluations_per_phase: {
+            let ph: usize = rs.iter().map(|r| r.phase_distances.len()).sum();
+            rs.iter().map(|r| r.evaluations).sum::<usize>() as f64 / ph.max(1) as f64
+        },
+        cup_path_length: mean(&ok.iter().map(|r| r.cup_path_length).collect::<Vec<_>>()),
+        joint_travel: mean(&ok.iter().map(|r| r.joint_travel).collect::<Vec<_>>()),
+        oscillations: rs.iter().map(|r| r.oscillations).sum(),
+        runs_oscillating: rs.iter().filter(|r| r.oscillations > 0).count(),
+        rule_generations_per_run,
+        phases_per_run: rs.iter().map(|r| r.phases as f64).sum::<f64>() / n,
+        final_distance: mean(
+            &rs.iter()
+                .filter_map(|r| r.phase_distances.last().copied())
+                .collect::<Vec<_>>(),
+        ),
+        plan_ms_per_phase: plan_ms,
+    }
 }
 
 /// The summary as a table.
@@ -150,19 +535,38 @@ pub fn table(scenario: &str, summaries: &[CompareSummary]) -> String {
         v.map(|x| format!("{x:.2} {unit}"))
             .unwrap_or_else(|| "-".into())
     };
+    // median [low–high], scaled by `k`
+    let mi = |v: Option<[f64; 3]>, k: f64, unit: &str| {
+        v.map(|[lo, m, hi]| format!("{:.1} {unit} [{:.1}–{:.1}]", m * k, lo * k, hi * k))
+            .unwrap_or_else(|| "-".into())
+    };
     let mut s = format!("scenario {scenario}\n");
-    s += "| planner | runs | passed | success | time to target | cup path | joint travel | oscillations | plan time / phase |\n|---|---|---|---|---|---|---|---|---|\n";
+    s += "| planner | runs | passed | success (95% Wilson) | median time to target [95%] | cup path | oscillating runs | oscillations / run | rule generations / run (abandon, expectation, repopulate, adaptive) | median last phase distance [95%] | evaluations / phase | plan time / phase |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for m in summaries {
+        let rg = |r: VsRule| {
+            m.rule_generations_per_run
+                .get(r.name())
+                .copied()
+                .unwrap_or(0.0)
+        };
         s += &format!(
-            "| {} | {} | {} | {:.0}% | {} | {} | {} | {} | {:.2} ms |\n",
+            "| {} | {} | {} | {:.1}% ({:.1}–{:.1}%) | {} | {} | {} | {:.2} | {:.1}, {:.1}, {:.1}, {:.1} | {} | {:.0} | {:.2} ms |\n",
             m.planner,
             m.runs,
             m.passed,
             m.success_rate * 100.0,
-            f(m.time_to_target, "s"),
+            m.success_low * 100.0,
+            m.success_high * 100.0,
+            mi(m.time_to_target_median, 1.0, "s"),
             f(m.cup_path_length.map(|x| x * 1e3), "mm"),
-            f(m.joint_travel, "rad"),
-            m.oscillations,
+            m.runs_oscillating,
+            m.oscillations as f64 / m.runs.max(1) as f64,
+            rg(VsRule::AbandonElitism),
+            rg(VsRule::ExpectationSelection),
+            rg(VsRule::Repopulate),
+            rg(VsRule::AdaptiveRates),
+            mi(m.final_distance_median, 1e3, "mm"),
+            m.evaluations_per_phase,
             m.plan_ms_per_phase
         );
     }

@@ -4,6 +4,7 @@
 //! the runner and the recorder, never the command line (`cli` uses them).
 
 pub mod compare;
+pub mod kinematic;
 pub mod log;
 pub mod suite;
 pub mod sweep;

@@ -6,10 +6,17 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 use std::sync::Mutex;
 
-/// `trilimb compare SCENARIO --planners a,b --seeds FIRST..=LAST [--json]`: 0 when it ran,
-/// 2 on bad input, 3 when standard output could not be written. Each finished run is
-/// reported on stderr as it finishes.
-pub fn compare(path: &Path, planners: &[String], seeds: (u64, u64), json: bool) -> u8 {
+/// `trilimb compare SCENARIO --planners a,b --seeds FIRST..=LAST [--kinematic]
+/// [--cup-limit-scale K] [--json]`: 0 when it ran, 2 on bad input, 3 when standard output
+/// could not be written. Each finished run is reported on stderr as it finishes.
+pub fn compare(
+    path: &Path,
+    planners: &[String],
+    seeds: (u64, u64),
+    opts: crate::batch::compare::CompareOptions,
+    json: bool,
+) -> u8 {
+    let kinematic = opts.kinematic;
     let (sc, model) = match load(path, None) {
         Ok(x) => x,
         Err(code) => return code,
@@ -23,26 +30,46 @@ pub fn compare(path: &Path, planners: &[String], seeds: (u64, u64), json: bool) 
     }
     let seeds: Vec<u64> = (seeds.0..=seeds.1).collect();
     say!(
-        "compare {}: {} planners x {} seeds = {} runs",
+        "compare {}{}: {} planners x {} seeds = {} runs",
         sc.name,
+        if kinematic { " (kinematic)" } else { "" },
         planners.len(),
         seeds.len(),
         planners.len() * seeds.len()
     );
-    let (runs, summaries) =
-        crate::batch::compare::compare_with(&model, &sc, planners, &seeds, &|r, done, total| {
+    let done = crate::batch::compare::compare_with(
+        &model,
+        &sc,
+        planners,
+        &seeds,
+        opts,
+        &|r, done, total| {
             say!(
                 "  [{done}/{total}] {} seed {}: {}",
                 r.planner,
                 r.seed,
                 if r.passed { "PASS" } else { "FAIL" }
             );
-        });
+        },
+    );
+    let (runs, summaries) = match done {
+        Ok(x) => x,
+        Err(e) => {
+            say!("error: bad input: {}: {e}", path.display());
+            return EXIT_BAD_INPUT;
+        }
+    };
     let mut out = Out::default();
     if json {
         out.line(
-            &serde_json::json!({"scenario": sc.name, "summary": summaries, "runs": runs})
-                .to_string(),
+            &serde_json::json!({
+                "scenario": sc.name,
+                "mode": if kinematic { "kinematic" } else { "physical" },
+                "cup_limit_scale": opts.cup_limit_scale,
+                "summary": summaries,
+                "runs": runs,
+            })
+            .to_string(),
         );
     } else {
         out.print(&crate::batch::compare::table(&sc.name, &summaries));

@@ -172,6 +172,19 @@ pub mod parse {
         Ok(v)
     }
 
+    /// `--cup-limit-scale K`: a finite factor in [0.001, 1000] (the bounds of the
+    /// scenario's `[randomize]` factors).
+    pub fn scale(s: &str) -> Result<f64, String> {
+        let v: f64 = s
+            .trim()
+            .parse()
+            .map_err(|_| format!("'{s}' is not a number"))?;
+        if !v.is_finite() || !(0.001..=1000.0).contains(&v) {
+            return Err(format!("{s}: must be a finite factor in [0.001, 1000]"));
+        }
+        Ok(v)
+    }
+
     /// `--shard I/N`: 0 <= I < N <= [`MAX_RUNS`].
     pub fn shard(s: &str) -> Result<(u64, u64), String> {
         crate::batch::sweep::parse_shard(s)
