@@ -156,7 +156,7 @@ fn the_plain_progressive_ga_avoids_the_ball_but_its_way_round_peels_the_stance_c
     // Since issue #18 the plain GA aborts individuals that touch a known obstacle, as the
     // VSGA does (it used to drive into the ball). On reach_dynamic its way round the ball
     // still fails physically, for the stance cups: b and c peel (README, "Paper claims";
-    // on the model alone, `compare --kinematic`, it reaches the target).
+    // on the model alone, `compare --kinematic`, it reaches the target in 196 of 200 seeds).
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/reach_dynamic.toml");
     let text = std::fs::read_to_string(&path)
         .unwrap()
