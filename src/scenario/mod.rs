@@ -2,8 +2,11 @@
 //! obstacle schedule and the pass/fail criteria. Parsed strictly, validated, then
 //! immutable.
 
+mod disturbance;
 pub mod fixed;
 mod steps;
+
+pub use disturbance::DisturbanceSpec;
 
 use crate::error::{read_text, BadInput, Result};
 use serde::Deserialize;
@@ -67,6 +70,8 @@ pub mod limits {
     pub const PREDICTION_SAMPLES: usize = 100;
     /// kg, a dynamic obstacle's mass.
     pub const MASS: f64 = 1000.0;
+    /// N (and N·m) of a disturbance.
+    pub const FORCE: f64 = 1e5;
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -93,6 +98,8 @@ struct ScenarioFile {
     task: TaskSpec,
     #[serde(default)]
     obstacle: Vec<ObstacleSpec>,
+    #[serde(default)]
+    disturbance: Vec<DisturbanceSpec>,
     criteria: Option<Criteria>,
     #[serde(default)]
     randomize: Option<RandomizeSpec>,
@@ -133,6 +140,14 @@ pub struct RandomizeSpec {
     /// Friction coefficient of the floor, the wall and every obstacle.
     #[serde(default, deserialize_with = "fixed::option")]
     pub friction: Option<[f64; 2]>,
+    /// Probability (0 to 1) that a run's static obstacles move at the drawn `velocity`
+    /// (absent: they always do when `velocity` is given). Lets one sweep mix still and
+    /// moving obstacles.
+    pub moving: Option<f64>,
+    /// m added to the wall's x, with every climb target on the wall and every `cup_on`
+    /// target on the wall (the wall nearer or farther from the robot).
+    #[serde(default, deserialize_with = "fixed::option")]
+    pub wall_offset: Option<[f64; 2]>,
 }
 
 /// The values one run drew from `[randomize]` (absent: not randomised).
@@ -147,6 +162,9 @@ pub struct Drawn {
     pub cup_limit_scale: Option<f64>,
     pub drive_torque_scale: Option<f64>,
     pub friction: Option<f64>,
+    /// Whether the obstacles moved (only with `[randomize] moving`).
+    pub moving: Option<bool>,
+    pub wall_offset: Option<f64>,
 }
 
 /// Surfaces and gravity.
@@ -659,6 +677,8 @@ pub struct Scenario {
     pub perception: PerceptionSpec,
     pub task: TaskSpec,
     pub obstacles: Vec<ObstacleSpec>,
+    /// Pushes on robot links, in the file's order.
+    pub disturbances: Vec<DisturbanceSpec>,
     pub criteria: Criteria,
     pub randomize: Option<RandomizeSpec>,
 }
@@ -746,6 +766,35 @@ impl Scenario {
                     .map(|l| l[rng.random_range(0..l.len())])
             })
             .collect();
+        // Drawn after every older item, so that adding these keys left the other draws
+        // of a seed as they were.
+        d.moving = r.moving.map(|p| rng.random_bool(p.clamp(0.0, 1.0)));
+        if d.moving == Some(false) {
+            d.velocity = None;
+        }
+        d.wall_offset = r.wall_offset.map(|[lo, hi]| {
+            if hi > lo {
+                rng.random_range(lo..=hi)
+            } else {
+                lo
+            }
+        });
+        if let (Some(off), Some(w)) = (d.wall_offset, sc.world.wall.as_mut()) {
+            let x0 = w.x;
+            w.x += off;
+            // What was on the wall stays on it.
+            let on_wall = |x: f64| (x - x0).abs() < 1e-9;
+            if let Some(c) = sc.task.climb.as_mut() {
+                for m in c.moves.iter_mut().filter(|m| on_wall(m.target[0])) {
+                    m.target[0] += off;
+                }
+            }
+            if let Some(l) = sc.criteria.cup_on.as_mut() {
+                for c in l.iter_mut().filter(|c| c.surface == "wall") {
+                    c.target[0] += off;
+                }
+            }
+        }
         for (o, shape) in sc.obstacles.iter_mut().zip(shapes) {
             if let Some(shape) = shape {
                 let r0 = o
@@ -874,6 +923,7 @@ impl Scenario {
             perception: f.perception,
             task: f.task,
             obstacles: f.obstacle,
+            disturbances: f.disturbance,
             criteria: f.criteria.unwrap_or_default(),
             randomize: f.randomize,
             text,
@@ -881,12 +931,25 @@ impl Scenario {
     }
 
     /// Checks the scenario against the robot model it names: every limb it names is one
-    /// of the model's (the rule file's bars are checked by `plan::config`).
+    /// of the model's, every disturbed link too (the rule file's bars are checked by
+    /// `plan::config`).
     pub fn check_model(&self, model: &crate::model::RobotModel) -> Result<()> {
         let v = Validator {
             path: &self.path,
             text: &self.text,
         };
+        for (i, d) in self.disturbances.iter().enumerate() {
+            if model.link_id(&d.link).is_none() {
+                return Err(v.bad(
+                    &format!("disturbance[{i}].link"),
+                    format!(
+                        "'{}' is not a link of the model {}",
+                        d.link,
+                        model.urdf_path.display()
+                    ),
+                ));
+            }
+        }
         for l in ["a", "b", "c"] {
             if model.limb_id(l).is_none() {
                 return Err(v.bad(
@@ -1185,6 +1248,31 @@ impl Validator<'_> {
         )?;
         self.list("task.step", f.task.step.len(), limits::LIST)?;
         self.list("obstacle", f.obstacle.len(), limits::LIST)?;
+        self.list("disturbance", f.disturbance.len(), limits::LIST)?;
+        for (i, d) in f.disturbance.iter().enumerate() {
+            let k = format!("disturbance[{i}]");
+            if d.link.trim().is_empty() {
+                return Err(self.bad(&format!("{k}.link"), "names no link"));
+            }
+            self.within(&format!("{k}.start"), d.start, 0.0, f.duration)?;
+            self.within(&format!("{k}.duration"), d.duration, f.sim.dt, f.duration)?;
+            for (j, v) in d.force.iter().enumerate() {
+                self.within(
+                    &format!("{k}.force[{j}]"),
+                    *v,
+                    -limits::FORCE,
+                    limits::FORCE,
+                )?;
+            }
+            for (j, v) in d.torque.iter().enumerate() {
+                self.within(
+                    &format!("{k}.torque[{j}]"),
+                    *v,
+                    -limits::FORCE,
+                    limits::FORCE,
+                )?;
+            }
+        }
         match f.task.planner.as_str() {
             "script" => {
                 if f.task.step.is_empty() {
@@ -1495,6 +1583,7 @@ impl Validator<'_> {
                     limits::SCALE,
                 ),
                 ("friction", r.friction, Some(0.0), limits::FRICTION),
+                ("wall_offset", r.wall_offset, None, limits::DISTANCE),
             ] {
                 if let Some([a, b]) = v {
                     let key = format!("randomize.{k}");
@@ -1516,6 +1605,18 @@ impl Validator<'_> {
                         ));
                     }
                 }
+            }
+            if let Some(p) = r.moving {
+                self.within("randomize.moving", p, 0.0, 1.0)?;
+                if r.velocity.is_none() {
+                    return Err(self.bad(
+                        "randomize.moving",
+                        "is the probability of moving at the drawn velocity: give randomize.velocity too",
+                    ));
+                }
+            }
+            if r.wall_offset.is_some() && f.world.wall.is_none() {
+                return Err(self.bad("randomize.wall_offset", "the scenario has no [world.wall]"));
             }
             if let Some(l) = &r.obstacle_shape {
                 if l.is_empty() {
