@@ -7,6 +7,7 @@ pub mod compare;
 pub mod kinematic;
 pub mod log;
 pub mod suite;
+mod summary;
 pub mod sweep;
 
 use crate::error::{BadInput, Result};

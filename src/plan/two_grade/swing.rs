@@ -117,8 +117,11 @@ impl TwoGrade {
             |offset: &[f64; 3]| cup_surface_gap(problem, &plan, spline, swing.s, offset, li);
         let bent: [f64; 3] = std::array::from_fn(|k| swing.offset[k] + tick.dq[k]);
         let (before, after) = (gap_with(&swing.offset), gap_with(&bent));
+        // The free cup's gap with the offset it keeps this tick.
+        let mut here_gap = before;
         if after >= p.cup_clearance || after >= before {
             swing.offset = bent;
+            here_gap = after;
         }
         self.grade2.ticks += 1;
         self.compliance_ticks += 1;
@@ -133,7 +136,6 @@ impl TwoGrade {
         // `cup_clearance`, as commanded or as the cup is sensed now.
         if rate > 0.0 {
             let next = (s + SURFACE_LOOKAHEAD).min(approach_at);
-            let here_gap = gap_with(&swing.offset);
             let ahead = cup_surface_gap(problem, &plan, spline, next, &swing.offset, li);
             let sensed = problem.checker.surface_gap(
                 &poses,
@@ -184,12 +186,11 @@ impl TwoGrade {
                     cup_surface_gap(problem, &plan, &resumed, t, &[0.0; 3], li) >= p.cup_clearance
                 });
                 if clear >= need && cup_ok {
-                    found = Some((resumed, clear, at));
+                    found = Some((resumed, clear, times_ahead));
                     break;
                 }
             }
-            if let Some((resumed, clear, at)) = found {
-                let after = times.iter().filter(|&&t| t > at.max(s) + 1e-9).count();
+            if let Some((resumed, clear, after)) = found {
                 let knot = resumed.times().len() - 1 - after;
                 let mut np = plan.clone();
                 np.approach_knot = knot;
