@@ -49,6 +49,7 @@ fn physics_step(c: &mut Criterion) {
             LimitRows::Always,
         ),
         ("hybrid_it1", Articulation::Hybrid, 1, LimitRows::NearStop),
+        ("per_leg_it1", Articulation::PerLeg, 1, LimitRows::NearStop),
         ("impulse_it1", Articulation::Impulse, 1, LimitRows::NearStop),
         ("impulse_it4", Articulation::Impulse, 4, LimitRows::NearStop),
     ] {

@@ -281,6 +281,10 @@ pub enum Articulation {
     Hybrid,
     /// Every link its own rigid body, joined by impulse joints.
     Impulse,
+    /// The body a rigid body of its own; each leg a multibody rooted at its coxa (hip
+    /// pitch, knee, the three ankle axes and the cup), joined to the body by its hip yaw
+    /// as an impulse joint with a position motor (README "Speed", articulation table).
+    PerLeg,
 }
 
 #[derive(Debug, Clone, Deserialize)]

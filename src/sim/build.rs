@@ -155,7 +155,13 @@ impl Sim {
                 braked: false,
                 written: [f32::NAN; 5],
             };
-            let spring = sc.sim.articulation != Articulation::Impulse;
+            // Per leg: the hip yaw (the joint on the body) is an impulse joint with a motor.
+            let hip_on_body = j.parent == model.root;
+            let spring = match sc.sim.articulation {
+                Articulation::Impulse => false,
+                Articulation::PerLeg => !hip_on_body,
+                Articulation::Multibody | Articulation::Hybrid => true,
+            };
             let (pos, vel, k, d, max) = servo_params(model, j.drive, &servo, spring);
             let spring_ankle = spring;
             if !spring_ankle {
@@ -199,7 +205,12 @@ impl Sim {
                     };
                     JointRef::Ball { joint, axis }
                 }
-                Articulation::Impulse => {
+                Articulation::PerLeg if !hip_on_body => JointRef::Multibody(
+                    world
+                        .insert_multibody_joint(pb, cb, data)
+                        .expect("the URDF tree was validated"),
+                ),
+                Articulation::Impulse | Articulation::PerLeg => {
                     JointRef::Impulse(world.insert_impulse_joint(pb, cb, data))
                 }
             };
@@ -208,40 +219,42 @@ impl Sim {
             servos.push(servo);
         }
         let mut mb_dof = vec![None; model.joints.len()];
-        if sc.sim.articulation != Articulation::Impulse {
-            // Multibody links start at coordinate 0: displace them to the start angles.
-            if let Some(link) = world
-                .multibody_joints
-                .rigid_body_link(bodies[model.root])
-                .copied()
-            {
-                let mb = world
-                    .multibody_joints
-                    .get_multibody_mut(link.multibody)
-                    .expect("multibody exists");
-                let mut disp = vec![0.0f32; mb.ndofs()];
-                for lk in mb.links() {
-                    let child = bodies.iter().position(|b| *b == lk.rigid_body_handle());
-                    if let Some(ci) = child {
-                        if let Some(ji) = model.links[ci].parent_joint {
-                            disp[lk.assembly_id()] = q0[ji] as f32;
-                        }
-                    }
+        // Every multibody (one, or one per leg), each once, in link order.
+        let mut multibodies = Vec::new();
+        for b in &bodies {
+            if let Some(link) = world.multibody_joints.rigid_body_link(*b) {
+                if !multibodies.contains(&link.multibody) {
+                    multibodies.push(link.multibody);
                 }
-                for (i, v) in model_worm_armature(model, mb, &bodies).into_iter() {
-                    mb.armature_mut()[i] = v;
-                }
-                for lk in mb.links() {
-                    if let Some(ci) = bodies.iter().position(|b| *b == lk.rigid_body_handle()) {
-                        if let Some(ji) = model.links[ci].parent_joint {
-                            mb_dof[ji] = Some(lk.assembly_id());
-                        }
-                    }
-                }
-                mb.apply_displacements(&disp);
-                mb.forward_kinematics(&world.bodies, true);
-                mb.update_rigid_bodies(&mut world.bodies, true);
             }
+        }
+        for index in multibodies {
+            // Multibody links start at coordinate 0: displace them to the start angles.
+            let mb = world
+                .multibody_joints
+                .get_multibody_mut(index)
+                .expect("multibody exists");
+            // Each non-root link with the model joint it stands for (a root's own parent
+            // joint, the per-leg hip yaw, is an impulse joint).
+            let link_joints: Vec<(usize, usize)> = mb
+                .links()
+                .filter(|lk| !lk.is_root())
+                .filter_map(|lk| {
+                    let ci = bodies.iter().position(|b| *b == lk.rigid_body_handle())?;
+                    Some((lk.assembly_id(), model.links[ci].parent_joint?))
+                })
+                .collect();
+            let mut disp = vec![0.0f32; mb.ndofs()];
+            for &(dof, ji) in &link_joints {
+                disp[dof] = q0[ji] as f32;
+                mb_dof[ji] = Some(dof);
+                if model.joints[ji].drive == JointDrive::Worm {
+                    mb.armature_mut()[dof] = model.worm.armature as f32;
+                }
+            }
+            mb.apply_displacements(&disp);
+            mb.forward_kinematics(&world.bodies, true);
+            mb.update_rigid_bodies(&mut world.bodies, true);
         }
 
         let cups = model.limbs.iter().map(|l| Cup::new(&l.name)).collect();
@@ -295,24 +308,6 @@ impl Sim {
     }
 }
 
-fn model_worm_armature(
-    model: &RobotModel,
-    mb: &Multibody,
-    bodies: &[RigidBodyHandle],
-) -> Vec<(usize, f32)> {
-    let mut out = Vec::new();
-    for lk in mb.links() {
-        if let Some(ci) = bodies.iter().position(|b| *b == lk.rigid_body_handle()) {
-            if let Some(ji) = model.links[ci].parent_joint {
-                if model.joints[ji].drive == JointDrive::Worm {
-                    out.push((lk.assembly_id(), model.worm.armature as f32));
-                }
-            }
-        }
-    }
-    out
-}
-
 fn glam_mat3(m: &rapier3d::na::Matrix3<f32>) -> rapier3d::math::Matrix {
     rapier3d::math::Matrix::from_cols_array(&[
         m[(0, 0)],
@@ -325,4 +320,42 @@ fn glam_mat3(m: &rapier3d::na::Matrix3<f32>) -> rapier3d::math::Matrix {
         m[(1, 2)],
         m[(2, 2)],
     ])
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::model::RobotModel;
+    use crate::scenario::{Articulation, Scenario};
+    use crate::sim::{JointRef, Sim};
+    use std::path::Path;
+
+    /// The per-leg articulation: the hip yaws are impulse joints, every other joint is in
+    /// one of three leg multibodies, and the robot stands on its three cups (README
+    /// "Speed": 0.083 mm of drift over 10.5 s).
+    #[test]
+    fn per_leg_articulation_stands_on_three_cups() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/stand.toml");
+        let mut sc = Scenario::load(&path).expect("stand.toml");
+        sc.sim.articulation = Articulation::PerLeg;
+        let model = RobotModel::load(&sc.model_path).expect("model");
+        let mut sim = Sim::new(&model, &sc);
+        for (j, jt) in model.joints.iter().enumerate() {
+            let on_body = jt.parent == model.root;
+            assert_eq!(
+                matches!(sim.joints[j], JointRef::Impulse(_)),
+                on_body,
+                "{}",
+                jt.name
+            );
+        }
+        assert_eq!(sim.world.multibody_joints.multibodies().count(), 3);
+        let start = sim.base_pose(&model).translation.vector;
+        for _ in 0..2000 {
+            sim.step(&model);
+        }
+        let drift = (sim.base_pose(&model).translation.vector - start).norm();
+        assert!(drift < 2e-4, "base drift {:.4} mm", drift * 1e3);
+        assert_eq!(sim.cups_holding(), 3);
+        assert!(sim.diverged().is_none());
+    }
 }

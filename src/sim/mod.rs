@@ -134,7 +134,7 @@ pub struct Sim {
     merged_into: Vec<Option<usize>>,
     /// Per link: its parent joint, the parent link, the joint origin and axis.
     link_joint: Vec<Option<LinkJoint>>,
-    /// Multibody articulation: each joint's offset in the generalised coordinates.
+    /// Each multibody joint's offset in its multibody's generalised coordinates.
     mb_dof: Vec<Option<usize>>,
     servos: Vec<Servo>,
     cups: Vec<Cup>,

@@ -24,11 +24,11 @@ impl Sim {
         let w = model.worm;
         let max_step = w.speed_limit * self.dt;
         let stall = w.stall_error_deg.to_radians();
-        let spring = self.articulation == Articulation::Multibody;
         for j in 0..model.joints.len() {
             if model.joints[j].drive != JointDrive::Worm {
                 continue;
             }
+            let spring = self.is_spring(j);
             let s = self.servos[j];
             if !spring && s.command == s.setpoint && s.setpoint_vel == 0.0 {
                 continue;
@@ -79,8 +79,19 @@ impl Sim {
         }
     }
 
+    /// Whether joint `j`'s servo is an implicit multibody joint spring (rest angle the
+    /// clamped setpoint) rather than a rapier motor: every joint of the one multibody, the
+    /// multibody joints of the per-leg articulation.
+    pub(super) fn is_spring(&self, j: usize) -> bool {
+        match self.articulation {
+            Articulation::Multibody => true,
+            Articulation::PerLeg => matches!(self.joints[j], JointRef::Multibody(_)),
+            Articulation::Hybrid | Articulation::Impulse => false,
+        }
+    }
+
     pub(super) fn write_servo(&mut self, model: &RobotModel, j: usize) {
-        let spring = self.articulation == Articulation::Multibody;
+        let spring = self.is_spring(j);
         let (pos, vel, k, d, max) =
             servo_params(model, model.joints[j].drive, &self.servos[j], spring);
         let new = [pos, vel, k, d, max];
