@@ -1,5 +1,6 @@
-//! Method B: one first-grade search (the paper's 100 generations) for climb_wall's move,
-//! and one virtual-compliance tick (bar loads, fuzzy inference, joint corrections) with a
+//! Method B: one first-grade search for climb_wall's move (the default budget: NEW POPU
+//! from 4 inner runs of at most 20 generations, then the final GA's 50), and one
+//! virtual-compliance tick (bar loads, fuzzy inference, joint corrections) with a
 //! ball 15 mm from the thigh.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
@@ -42,7 +43,7 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("method_b");
     g.sample_size(20);
     let mut seed = 0u64;
-    g.bench_function("first_grade_100_generations", |b| {
+    g.bench_function("first_grade", |b| {
         b.iter(|| {
             seed += 1;
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);

@@ -31,18 +31,46 @@ fn main() {
         -Vector3::x()
     };
     let mp = MoveProblem::standing(&model, &checker, &env, base, q, limb, target, normal);
-    let p = trilimb::plan::config::PlannerConfig::of(&sc)
+    let mut p = trilimb::plan::config::PlannerConfig::of(&sc)
         .unwrap()
         .two_grade;
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(sc.seed);
+    // Optional overrides for trying budgets: FINAL, INNER, BALANCE, NEW_POPU, SEED.
+    let var = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
+    if let Some(v) = var("FINAL") {
+        p.final_generations = v as usize;
+    }
+    if let Some(v) = var("INNER") {
+        p.inner_generations = v as usize;
+    }
+    if let Some(v) = var("NEW_POPU") {
+        p.new_popu = v as usize;
+    }
+    if let Some(v) = var("BALANCE") {
+        p.precision_balance = v;
+    }
+    let seed = var("SEED").map_or(sc.seed, |v| v as u64);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let t0 = std::time::Instant::now();
     let fg = first_grade(&mp, &p, &mut rng);
     println!(
         "{} generations in {:.1} ms, {} precise inner runs",
         fg.generations.len(),
         t0.elapsed().as_secs_f64() * 1e3,
-        fg.precise_runs
+        fg.precise_runs()
     );
+    for (i, r) in fg.inner.iter().enumerate() {
+        let o = &r.elite;
+        println!(
+            "inner run {i}: {} generations, precise {}; elite {:.1} mm, tilt {:.2} deg, collision {:.2} mm, balance {:.4} N m, valid {}",
+            r.generations,
+            r.precise,
+            o.distance * 1e3,
+            o.tilt.to_degrees(),
+            o.collision * 1e3,
+            o.balance,
+            o.valid()
+        );
+    }
     for (_, o) in fg.ranked.iter().take(5) {
         let d = o.base.translation.vector - base.translation.vector;
         println!(

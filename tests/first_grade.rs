@@ -8,7 +8,7 @@ use std::path::Path;
 use trilimb::kin::check::{Checker, Environment, KnownObstacle};
 use trilimb::kin::shape::shape_of;
 use trilimb::model::{RobotModel, ShapeKind};
-use trilimb::plan::two_grade::{MoveProblem, TwoGradeParams};
+use trilimb::plan::two_grade::{first_grade, MoveProblem, TwoGradeParams};
 use trilimb::scenario::Scenario;
 
 struct Setup {
@@ -122,4 +122,80 @@ fn eq_12_is_c_max_less_the_weighted_terms() {
     }
     // Both branches of f1 were exercised.
     assert!(valid > 0 && invalid > 0, "valid {valid}, invalid {invalid}");
+}
+
+/// Steps 4–6: there are exactly `new_popu` inner runs, each at most `inner_generations`
+/// long and stopping at its first precise elite; the final GA then runs its own
+/// `final_generations`, whatever the inner runs used.
+#[test]
+fn new_popu_is_filled_and_the_final_ga_runs_its_own_generations() {
+    let s = setup(0.03);
+    let checker = Checker::new(&s.model);
+    let mp = problem(&s, &checker);
+    for (new_popu, inner, last) in [(4, 50, 20), (3, 5, 7), (6, 2, 0)] {
+        let p = TwoGradeParams {
+            new_popu,
+            inner_generations: inner,
+            final_generations: last,
+            ..TwoGradeParams::default()
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let fg = first_grade(&mp, &p, &mut rng);
+        assert_eq!(fg.inner.len(), new_popu);
+        let used: usize = fg.inner.iter().map(|r| r.generations).sum();
+        assert_eq!(fg.generations.len(), used + last);
+        for (k, r) in fg.inner.iter().enumerate() {
+            assert!(r.generations >= 1 && r.generations <= inner);
+            // A run stops early only at a precise elite, and its precise flag is its elite's.
+            assert_eq!(r.precise, r.elite.precise(&p));
+            if r.generations < inner {
+                assert!(r.precise);
+            }
+            // Its generations carry its index as the phase.
+            let of_run = fg.generations.iter().filter(|g| g.phase == k).count();
+            assert_eq!(of_run, r.generations);
+        }
+        let final_phase = fg
+            .generations
+            .iter()
+            .filter(|g| g.phase == new_popu)
+            .count();
+        assert_eq!(final_phase, last);
+        assert_eq!(
+            fg.precise_runs(),
+            fg.inner.iter().filter(|r| r.precise).count()
+        );
+        // The final population descends from NEW POPU under the elitist model: its best is
+        // at least as fit as the best inner elite.
+        let best_inner = fg.inner.iter().map(|r| r.elite.fitness).fold(0.0, f64::max);
+        assert!(fg.ranked[0].1.fitness >= best_inner);
+    }
+}
+
+/// Step 4's precision requirement has tolerances: an elite a little over the peel budget
+/// is precise within `precision_balance`, and not with a zero tolerance.
+#[test]
+fn the_precision_requirement_has_a_balance_tolerance() {
+    let s = setup(0.03);
+    let checker = Checker::new(&s.model);
+    let mp = problem(&s, &checker);
+    let p = TwoGradeParams::default();
+    assert!(p.precision_balance > 0.0);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let fg = first_grade(&mp, &p, &mut rng);
+    let o = &fg.ranked[0].1;
+    let mut near = o.clone();
+    near.distance = 0.5 * p.precision;
+    near.tilt = 0.0;
+    near.collision = 0.0;
+    near.invalid.clear();
+    near.balance = 0.5 * p.precision_balance;
+    assert!(near.precise(&p));
+    let strict = TwoGradeParams {
+        precision_balance: 0.0,
+        ..p
+    };
+    assert!(!near.precise(&strict));
+    near.balance = 2.0 * p.precision_balance;
+    assert!(!near.precise(&p));
 }

@@ -381,10 +381,26 @@ pub struct FirstGrade {
     /// One entry per generation (Fig. 9); `phase` is the inner run (the final GA has the
     /// index after the last inner run).
     pub generations: Vec<GenerationStat>,
+    /// The inner runs (Steps 1–4), one per individual of NEW POPU, in order.
+    pub inner: Vec<InnerRun>,
+}
+
+/// One inner run of the first grade.
+#[derive(Debug, Clone)]
+pub struct InnerRun {
+    /// Generations it ran (at most `inner_generations`).
+    pub generations: usize,
+    /// Its elite met the precision requirement (it stopped there).
+    pub precise: bool,
+    /// Its elite, the individual it put into NEW POPU.
+    pub elite: Objective,
+}
+
+impl FirstGrade {
     /// Inner runs whose elite met the precision requirement.
-    pub precise_runs: usize,
-    /// Inner runs made: the NEW POPU array's size.
-    pub inner_runs: usize,
+    pub fn precise_runs(&self) -> usize {
+        self.inner.iter().filter(|r| r.precise).count()
+    }
 }
 
 /// The first-grade GA (Steps 1–6).
@@ -398,9 +414,8 @@ pub fn first_grade(mp: &MoveProblem, p: &TwoGradeParams, rng: &mut ChaCha8Rng) -
     let mut stats = Vec::new();
     let mut used = 0usize;
     let mut new_popu: Vec<(Vec<f64>, Objective)> = Vec::new();
-    let mut precise_runs = 0;
+    let mut inner = Vec::new();
     let mut run = 0usize;
-    let inner_budget = p.generations.saturating_sub(p.final_generations);
     let evolve = |pop: &mut Vec<(Vec<f64>, Objective)>,
                   rng: &mut ChaCha8Rng,
                   stats: &mut Vec<GenerationStat>,
@@ -456,7 +471,9 @@ pub fn first_grade(mp: &MoveProblem, p: &TwoGradeParams, rng: &mut ChaCha8Rng) -
             aborted: pop.iter().filter(|x| !x.1.valid()).count(),
         });
     };
-    while new_popu.len() < p.new_popu.max(1) && used < inner_budget {
+    // Steps 1-4, once per place in NEW POPU: every inner run goes until its elite meets the
+    // precision requirement or `inner_generations` have passed, so NEW POPU is always full.
+    for _ in 0..p.new_popu.max(1) {
         // Step 1: a random POPU (one individual keeps the limb where it is).
         let mut pop: Vec<(Vec<f64>, Objective)> = (0..n)
             .map(|i| {
@@ -470,21 +487,23 @@ pub fn first_grade(mp: &MoveProblem, p: &TwoGradeParams, rng: &mut ChaCha8Rng) -
             })
             .collect();
         let mut precise = false;
-        for _ in 0..p.inner_generations.max(1) {
-            if used >= inner_budget {
-                break;
-            }
+        let mut generations = 0;
+        while generations < p.inner_generations.max(1) {
             evolve(&mut pop, rng, &mut stats, run, used, p.mutation_sigma);
             used += 1;
+            generations += 1;
             if pop[best(&pop)].1.precise(p) {
                 precise = true;
                 break;
             }
         }
-        if precise {
-            precise_runs += 1;
-        }
-        new_popu.push(pop[best(&pop)].clone());
+        let elite = pop[best(&pop)].clone();
+        inner.push(InnerRun {
+            generations,
+            precise,
+            elite: elite.1.clone(),
+        });
+        new_popu.push(elite);
         run += 1;
     }
     // Step 5: NEW POPU seeds the final GA, filled up by its own offspring.
@@ -502,8 +521,8 @@ pub fn first_grade(mp: &MoveProblem, p: &TwoGradeParams, rng: &mut ChaCha8Rng) -
         let o = mp.eval_genes(p, &g);
         pop.push((g, o));
     }
-    let total = p.generations.max(used + p.final_generations);
-    while used < total {
+    // Step 6: the final GA runs its own `final_generations`.
+    for _ in 0..p.final_generations {
         evolve(
             &mut pop,
             rng,
@@ -519,8 +538,7 @@ pub fn first_grade(mp: &MoveProblem, p: &TwoGradeParams, rng: &mut ChaCha8Rng) -
     FirstGrade {
         ranked: pop,
         generations: stats,
-        precise_runs,
-        inner_runs: new_popu.len(),
+        inner,
     }
 }
 

@@ -16,11 +16,14 @@
 //! - Steps 1–6: an inner run starts from a random POPU, drops the individuals that touch or
 //!   pierce an obstacle (Step 2: fitness 0, so reproduction never picks them), breeds
 //!   (Step 3) with the elitist model (Step 4) and stops when its elite meets the precision
-//!   requirement or after `inner_generations` (50) generations; its elite goes into NEW
-//!   POPU. Inner runs repeat until NEW POPU holds `new_popu` individuals or the generation
-//!   budget is spent; then NEW POPU, filled up to the population by reproduction,
-//!   crossover and mutation of its members (Step 5), seeds the final GA, which runs until
-//!   generation `generations` (100) overall; its elite is the objective (Step 6).
+//!   requirement (within tolerances: `precision`, `precision_tilt_deg`,
+//!   `precision_balance`) or after `inner_generations` (50) generations; its elite goes
+//!   into NEW POPU. There are exactly `new_popu` inner runs, so NEW POPU is always full
+//!   (the paper fills it to a population; `new_popu` states how many, 4 by default, for
+//!   the time budget). NEW POPU, filled up to the population by reproduction, crossover
+//!   and mutation of its members (Step 5), seeds the final GA, which runs its own
+//!   `final_generations`; its elite is the objective (Step 6). The generation budget is
+//!   therefore at most `new_popu` × `inner_generations` + `final_generations`.
 //! - f1 ∈ {0, 1}: invalid ([`Invalid`]); f2: the collision amount, how far the body and the
 //!   moving limb come inside `clearance` of a known obstacle or a steel surface (m); f3: the
 //!   distance from the cup face to the objective point (m) plus `w_tilt` × the angle between
@@ -236,8 +239,8 @@ impl TwoGrade {
             for g in fg.generations.iter_mut() {
                 g.phase += attempt * 1000;
             }
-            precise_runs = fg.precise_runs;
-            inner_runs = fg.inner_runs;
+            precise_runs = fg.precise_runs();
+            inner_runs = fg.inner.len();
             report
                 .telemetry
                 .extend(fg.generations.iter().cloned().map(Telemetry::Generation));
@@ -328,10 +331,10 @@ impl TwoGrade {
         Ok(steps)
     }
 
-    /// The steps that take the moving cup back to where it stood (from where the limb is
-    /// commanded, through the lifted knot) and grip there again, before the first grade
-    /// re-plans the move with what is known now.
-    fn retreat_steps(&self, problem: &Problem) -> Option<Vec<Step>> {
+    /// The way the moving cup goes back to where it stood (from where the limb is
+    /// commanded, through the lifted knot, down to its standoff there) and that standoff
+    /// (m), before the first grade re-plans the move with what is known now.
+    pub(super) fn retreat_plan(&self, problem: &Problem) -> Option<(CubicSpline, f64)> {
         let home = self.home.as_ref()?;
         let p = self.params;
         let limb = self.moves[self.index].limb;
@@ -367,6 +370,16 @@ impl TwoGrade {
         let standoff = p.standoff + rim;
         let down = at(standoff)?;
         let back = CubicSpline::paced(&[here, home.knots[1].clone(), down], p.exec_speed, 0.4);
+        Some((back, standoff))
+    }
+
+    /// The steps that take the moving cup back along [`Self::retreat_plan`] and grip
+    /// there again.
+    fn retreat_steps(&self, problem: &Problem) -> Option<Vec<Step>> {
+        let (back, standoff) = self.retreat_plan(problem)?;
+        let home = self.home.as_ref()?;
+        let p = self.params;
+        let limb = self.moves[self.index].limb;
         Some(vec![
             Step::Swing {
                 limb,

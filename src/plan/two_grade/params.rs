@@ -8,14 +8,17 @@ declare_params! {
     /// Parameters of the two-grade planner (scenario `[task.two_grade]`).
     pub struct TwoGradeParams {
         population: usize = 50, from 1, to limits::POPULATION;
-        /// Generations overall (Step 6: the elite after this generation is the objective).
-        generations: usize = 100, from 1, to limits::GENERATIONS;
-        /// At most this many generations per inner run (Step 4).
-        inner_generations: usize = 50, from 1, to limits::GENERATIONS;
-        /// Size of the NEW POPU array (Steps 4–5).
+        /// At most this many generations per inner run (Step 4 says at most 50; 20 here:
+        /// an inner run's elite gains little after ~20 generations at `mutation_sigma`, and
+        /// the final GA's finer steps are where precision comes from; README, Method B).
+        inner_generations: usize = 20, from 1, to limits::GENERATIONS;
+        /// Size of the NEW POPU array (Steps 4–5): this many inner runs, each putting its
+        /// elite there. The paper fills it to a population; 4 keeps the first grade within
+        /// its time budget (README, Method B).
         new_popu: usize = 4, from 1, to limits::POPULATION;
-        /// Generations the final GA runs at least.
-        final_generations: usize = 10, from 0, to limits::GENERATIONS;
+        /// Generations of the final GA, seeded by NEW POPU (Steps 5–6). The first grade
+        /// runs at most `new_popu` × `inner_generations` + this many generations.
+        final_generations: usize = 50, from 0, to limits::GENERATIONS;
         /// First-grade searches (each with fresh random populations) before a move is given
         /// up when no objective yields a valid path.
         attempts: usize = 3, from 0, to limits::ATTEMPTS;
@@ -40,7 +43,7 @@ declare_params! {
         precision: f64 = 0.01, from ABOVE_ZERO, to 100.0;
         precision_tilt_deg: f64 = 2.0, from 0.0, to 180.0;
         /// N·m of balance excess (f4) the precision requirement allows.
-        precision_balance: f64 = 0.0, from 0.0, to 1e3;
+        precision_balance: f64 = 0.05, from 0.0, to 1e3;
         /// deg: an objective whose cup would meet the wall more tilted than this is not used
         /// (the vacuum grips within the sidecar's attach tilt; the cup also droops on its
         /// sprung ankle).

@@ -53,6 +53,42 @@ impl TwoGrade {
         }
     }
 
+    /// Phase 3's re-plan of the goal: the cup goes back to where it stood and grips, then
+    /// the first grade runs again with what is known now (counted in `replans`).
+    /// Only when the way back is `resume_path_clearance` clear of the obstacles at
+    /// `places` (their predicted places); else None, and the swing goes on as it was.
+    fn replan_goal(
+        &mut self,
+        problem: &Problem,
+        limb: usize,
+        places: &[KnownObstacle],
+        why: String,
+        obstacles: Vec<String>,
+        report: &mut Report,
+    ) -> Option<SwingControl> {
+        let (back, _) = self.retreat_plan(problem)?;
+        let clear = path_clearance(
+            problem.model,
+            &problem.plan_base,
+            problem.targets,
+            limb,
+            &back,
+            0.0,
+            places,
+        );
+        if clear < self.params.resume_path_clearance {
+            return None;
+        }
+        self.replans += 1;
+        self.retreat = true;
+        report.events.push(PlanEvent::GoalReplanned {
+            limb: problem.model.limbs[limb].name.clone(),
+            why,
+            obstacles,
+        });
+        Some(SwingControl::Replan)
+    }
+
     /// The second grade, one tick: switch on when the path ahead is threatened, bend the
     /// limb, slow the clock near the obstacle, hand back (phase 3) once clear.
     pub(super) fn comply(
@@ -215,21 +251,40 @@ impl TwoGrade {
                 return SwingControl::Follow { rate: 0.0 };
             }
         }
-        // Phase 3 re-plans the goal when the second grade finds no clear way on: the cup
-        // returns to where it stood and the first grade runs again, the obstacle known.
-        if obs.time - self.grade2.since > p.replan_after && self.replans < p.max_replans {
-            self.replans += 1;
-            self.retreat = true;
-            report.events.push(PlanEvent::GoalReplanned {
-                limb: model.limbs[li].name.clone(),
-                why: format!(
-                    "no clear hand-back in {} s, {:.1} mm from the obstacle",
-                    p.replan_after,
-                    here * 1e3
-                ),
-                obstacles: names,
+        // Phase 3 re-plans the goal at once when the obstacle blocks it (no approach knot
+        // is `GOAL_CLEARANCE` clear of where the obstacles will be), or when the second
+        // grade finds no clear way on within `replan_after`: the cup returns to where it
+        // stood and the first grade runs again, the obstacle known.
+        if self.replans < p.max_replans && self.grade2.ticks.is_multiple_of(5) {
+            let knots = spline.knots();
+            let mut q = plan.objective.q.clone();
+            let w = model.limbs[li].worm;
+            let blocked = (plan.approach_knot..knots.len()).all(|k| {
+                for (i, &j) in w.iter().enumerate() {
+                    q[j] = knots[k][i];
+                }
+                limb_clearance(model, &plan.objective.base, &q, li, places) < GOAL_CLEARANCE
             });
-            return SwingControl::Replan;
+            if blocked {
+                let why = format!(
+                    "no approach knot is {:.0} mm clear of {}",
+                    GOAL_CLEARANCE * 1e3,
+                    names.join(", ")
+                );
+                if let Some(c) = self.replan_goal(problem, li, places, why, names.clone(), report) {
+                    return c;
+                }
+            }
+        }
+        if obs.time - self.grade2.since > p.replan_after && self.replans < p.max_replans {
+            let why = format!(
+                "no clear hand-back in {} s, {:.1} mm from the obstacle",
+                p.replan_after,
+                here * 1e3
+            );
+            if let Some(c) = self.replan_goal(problem, li, places, why, names.clone(), report) {
+                return c;
+            }
         }
         if obs.time - self.grade2.since > p.compliance_timeout {
             return SwingControl::Fail(format!(
@@ -301,9 +356,22 @@ impl TwoGrade {
         let clear: Vec<(usize, f64)> = candidates
             .map(|k| (k, query.obstacle_clearance(&as_q(k))))
             .collect();
-        let chosen = clear
-            .iter()
-            .find(|(_, c)| *c >= GOAL_CLEARANCE)
+        let names = threats.names();
+        let open = clear.iter().find(|(_, c)| *c >= GOAL_CLEARANCE);
+        if open.is_none() && self.replans < p.max_replans {
+            // Every approach knot is blocked: the goal itself is re-planned (phase 3).
+            let why = format!(
+                "{who}: no approach knot is {:.0} mm clear of {}",
+                GOAL_CLEARANCE * 1e3,
+                names.join(", ")
+            );
+            if let Some(c) =
+                self.replan_goal(problem, li, &threats.places, why, names.clone(), report)
+            {
+                return c;
+            }
+        }
+        let chosen = open
             .or_else(|| clear.iter().max_by(|a, b| a.1.total_cmp(&b.1)))
             .map_or(plan.approach_knot, |(k, _)| *k);
         query.goal = as_q(chosen);
@@ -311,9 +379,15 @@ impl TwoGrade {
         let found = query.plan(&self.avoidance, &mut self.rng, termination);
         let took = t0.elapsed().as_secs_f64();
         report.plan_time = Some(took);
-        let names = threats.names();
         let r = match found {
             Ok(r) => r,
+            Err(e) if self.replans < p.max_replans => {
+                let why = format!("{who}: re-planning the swing failed: {e}");
+                return match self.replan_goal(problem, li, &threats.places, why, names, report) {
+                    Some(c) => c,
+                    None => SwingControl::Fail(format!("{who}: re-planning failed: {e}")),
+                };
+            }
             Err(e) => {
                 return SwingControl::Fail(format!(
                     "{who}: the path ahead passes {:.1} mm from {} and re-planning failed: {e}",

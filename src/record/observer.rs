@@ -1,0 +1,215 @@
+//! The recorder as the runner's observer: the run's start (the scene, the robot
+//! description, the criteria), every tick's channels, events and the verdict.
+
+use super::*;
+
+impl RunObserver for Recorder {
+    fn start(
+        &mut self,
+        model: &RobotModel,
+        sc: &Scenario,
+        world: &WorldInfo,
+        first: &Snapshot,
+        seed: u64,
+    ) {
+        let meta = BTreeMap::from([
+            ("scenario".to_string(), sc.name.clone()),
+            ("scenario_file".to_string(), sc.path.display().to_string()),
+            ("seed".to_string(), seed.to_string()),
+            (
+                "trilimb_version".to_string(),
+                env!("CARGO_PKG_VERSION").to_string(),
+            ),
+            ("command_line".to_string(), self.command_line.clone()),
+            (
+                "articulation".to_string(),
+                format!("{:?}", sc.sim.articulation).to_lowercase(),
+            ),
+        ]);
+        let file_name = |p: &Path| {
+            p.file_name()
+                .map(|f| f.to_string_lossy().to_string())
+                .unwrap_or_default()
+        };
+        let attachments = [
+            (file_name(&sc.path), "application/toml", sc.text.as_bytes()),
+            (
+                file_name(&model.urdf_path),
+                "application/xml",
+                model.urdf_text.as_bytes(),
+            ),
+            (
+                file_name(&model.sidecar_path),
+                "application/toml",
+                model.sidecar_text.as_bytes(),
+            ),
+        ];
+        if let Some(f) = &self.file {
+            let mut r = f.writer.write_metadata("trilimb", meta);
+            for (name, media, data) in attachments {
+                if r.is_ok() {
+                    r = f.writer.attach(&foxglove::McapAttachment {
+                        log_time: 0,
+                        create_time: 0,
+                        name,
+                        media_type: media.into(),
+                        data: std::borrow::Cow::Borrowed(data),
+                    });
+                }
+            }
+            if let Err(e) = r {
+                self.fail(e);
+            }
+        }
+        self.ch.robot_description.log_with_time(
+            &RobotDescription {
+                data: model.urdf_text.clone(),
+            },
+            nanos(first.time),
+        );
+        self.scene = Some(SceneBuilder::new(&world.surfaces));
+        self.shapes = Some(clearance::LinkShapes::new(model));
+        self.criterion = sc.criteria.min_clearance;
+        self.state.cups = first.cups.iter().map(|c| c.mode).collect();
+        self.state.present = first
+            .obstacles
+            .iter()
+            .filter(|o| o.present)
+            .map(|o| o.index)
+            .collect();
+        self.write_scene(model, first);
+    }
+
+    fn tick(&mut self, model: &RobotModel, tick: &Snapshot) {
+        let t = tick.time;
+        let (ns, ts) = (nanos(t), stamp(t));
+        if let Some(l) = self.live.as_mut() {
+            l.tick(model, tick);
+        }
+        if self.ch.tf.has_sinks() {
+            if let Some(tf) = self.transforms(model, tick) {
+                self.ch.tf.log_with_time(&tf, ns);
+            }
+        }
+        if self.ch.joint_states.has_sinks() {
+            let r = tick.joints;
+            let js = JointStates {
+                timestamp: ts,
+                name: model.joints.iter().map(|j| j.name.clone()).collect(),
+                position: r.iter().map(|r| q(r.q)).collect(),
+                velocity: r.iter().map(|r| q(r.qd)).collect(),
+                target: tick.setpoints.iter().map(|s| q(*s)).collect(),
+                torque: r.iter().map(|r| q(r.torque)).collect(),
+            };
+            if finite(&js.position) && finite(&js.velocity) && finite(&js.torque) {
+                self.ch.joint_states.log_with_time(&js, ns);
+            }
+        }
+        if self.ch.cups.has_sinks() {
+            let p = model.cup;
+            let cups = Cups {
+                timestamp: ts,
+                cups: tick
+                    .cups
+                    .iter()
+                    .map(|c| Cup {
+                        limb: c.limb.clone(),
+                        state: c.mode.into(),
+                        surface: c.surface.clone().unwrap_or_default(),
+                        pull: q(c.load.pull),
+                        press: q(c.load.press),
+                        shear: q(c.load.shear),
+                        peel: q(c.load.peel),
+                        pull_limit: p.pull_off,
+                        shear_limit: p.shear,
+                        peel_limit: p.peel,
+                    })
+                    .collect(),
+            };
+            if cups
+                .cups
+                .iter()
+                .all(|c| finite(&[c.pull, c.press, c.shear, c.peel]))
+            {
+                self.ch.cups.log_with_time(&cups, ns);
+            }
+        }
+        self.log_clearance(model, tick);
+        if let Some(pb) = &tick.output.planned_base {
+            self.ch.plan.log_with_time(
+                &PosesInFrame {
+                    timestamp: Some(ts),
+                    frame_id: "world".into(),
+                    poses: vec![scene::pose(pb)],
+                },
+                ns,
+            );
+        }
+        self.log_telemetry(model, tick);
+        // The whole scene, whenever it changed and every SCENE_PERIOD.
+        let cups: Vec<_> = tick.cups.iter().map(|c| c.mode).collect();
+        let present: Vec<usize> = tick
+            .obstacles
+            .iter()
+            .filter(|o| o.present)
+            .map(|o| o.index)
+            .collect();
+        let changed = cups != self.state.cups
+            || present != self.state.present
+            || tick
+                .output
+                .report
+                .telemetry
+                .iter()
+                .any(|x| matches!(x, Telemetry::CupPath(_)));
+        self.state.cups = cups;
+        self.state.present = present;
+        if changed || t - self.last_scene >= SCENE_PERIOD - 1e-9 {
+            self.write_scene(model, tick);
+        }
+    }
+
+    fn event(&mut self, e: &Event) {
+        let level = match &e.kind {
+            EventKind::Sim(SimEvent::CupLost { .. } | SimEvent::WormStalled { .. }) => {
+                Level::Warning
+            }
+            EventKind::Sim(SimEvent::PhysicsDiverged { .. }) => Level::Error,
+            _ => Level::Info,
+        };
+        self.ch
+            .events
+            .log_with_time(&log(e.time, level, e.kind.to_string()), nanos(e.time));
+    }
+
+    fn finish(&mut self, verdict: &crate::verdict::Verdict, _metrics: &Metrics, time: f64) {
+        let ns = nanos(time);
+        for c in verdict.criteria.iter().filter(|c| !c.passed) {
+            let message = format!(
+                "criterion {} failed: {} (expected {})",
+                c.name, c.measured, c.expected
+            );
+            self.ch
+                .events
+                .log_with_time(&log(time, Level::Error, message), ns);
+        }
+        let level = if verdict.status == Status::Pass {
+            Level::Info
+        } else {
+            Level::Error
+        };
+        let label = verdict.status.label();
+        self.ch
+            .events
+            .log_with_time(&log(time, level, format!("verdict: {label}")), ns);
+        self.ch
+            .verdict
+            .log_with_time(&messages::Verdict::new(stamp(time), verdict), ns);
+        if let Some(l) = self.live.as_mut() {
+            l.finished(time);
+        }
+        if let Err(e) = self.close() {
+            self.fail(e);
+        }
+    }
+}
