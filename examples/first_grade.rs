@@ -34,7 +34,8 @@ fn main() {
     let mut p = trilimb::plan::config::PlannerConfig::of(&sc)
         .unwrap()
         .two_grade;
-    // Optional overrides for trying budgets: FINAL, INNER, BALANCE, NEW_POPU, SEED.
+    // Optional overrides for trying budgets: FINAL, INNER, BALANCE, NEW_POPU, SEED; SEEDS=n
+    // runs seeds 0..n and prints what the paper's Figs. 9-10 claim, over them.
     let var = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
     if let Some(v) = var("FINAL") {
         p.final_generations = v as usize;
@@ -47,6 +48,10 @@ fn main() {
     }
     if let Some(v) = var("BALANCE") {
         p.precision_balance = v;
+    }
+    if let Some(n) = var("SEEDS") {
+        over_seeds(&mp, &p, n as u64);
+        return;
     }
     let seed = var("SEED").map_or(sc.seed, |v| v as u64);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
@@ -113,4 +118,32 @@ fn main() {
             Err(e) => println!("  path: {e}"),
         }
     }
+}
+
+/// The first grade over seeds 0..n: how often the elite is valid, meets the precision
+/// requirement, and yields a checked path (the first of the ranked objectives that does, as
+/// the planner takes it); how far the elite is from the target; how much of the final
+/// fitness the first generation already had (the paper's Fig. 9 rises from there).
+fn over_seeds(mp: &MoveProblem, p: &trilimb::plan::two_grade::TwoGradeParams, n: u64) {
+    let (mut valid, mut precise, mut path) = (0, 0, 0);
+    let (mut dist, mut tilt, mut first) = (Vec::new(), Vec::new(), Vec::new());
+    for seed in 0..n {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let fg = first_grade(mp, p, &mut rng);
+        let o = &fg.ranked[0].1;
+        valid += usize::from(o.valid());
+        precise += usize::from(o.precise(p));
+        path += usize::from(fg.ranked.iter().any(|(_, o)| mp.plan(p, o).is_ok()));
+        dist.push(o.distance * 1e3);
+        tilt.push(o.tilt.to_degrees());
+        first.push(fg.generations[0].best / o.fitness.max(1e-9));
+    }
+    let med = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        (v[v.len() / 2], v[v.len() - 1])
+    };
+    let ((dm, dx), (tm, tx), (fm, _)) = (med(&mut dist), med(&mut tilt), med(&mut first));
+    println!(
+        "{n} seeds: elite valid {valid}, precise {precise}, a checked path {path}; distance median {dm:.1} mm (max {dx:.1}), tilt median {tm:.2} deg (max {tx:.2}); first generation's best / final: median {fm:.3}"
+    );
 }

@@ -261,3 +261,65 @@ fn phase_three_follows_an_obstacle_that_vanishes_during_phase_two() {
         assert!(r.verdict.passed(), "seed {}", r.seed);
     }
 }
+
+/// Finding 5 of issue #15: an obstacle by the objective's approach (every approach knot
+/// within 10 mm of it) makes phase 3 re-plan the goal at once, not after a timeout: the
+/// cup goes back to where it stood and grips, the robot waits in the three-cup stance
+/// while the first grade finds no valid path with the obstacle known, and climbs once it
+/// has left. The goal re-plan is on here (`max_replans = 1`; off by default, README).
+#[test]
+fn an_obstacle_at_the_approach_re_plans_the_goal_at_once() {
+    use trilimb::plan::{ClimbPhase, PlanEvent};
+    use trilimb::run::EventKind;
+    use trilimb::sim::SimEvent;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let path = root.join("worlds/climb_wall_sudden_obstacle.toml");
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replacen(
+            "exec_speed = 0.1\n",
+            "exec_speed = 0.1\nmax_replans = 1\n",
+            1,
+        )
+        .replacen(
+            "spawn = 5.0\nspawn_jitter = 2.0\nxyz = [0.105, 0.0, 0.212]",
+            "spawn = 6.0\ndespawn = 20.0\nxyz = [0.24, 0.0, 0.20]",
+            1,
+        );
+    assert!(text.contains("max_replans = 1") && text.contains("despawn = 20.0"));
+    let sc = Scenario::parse(&path, text).unwrap();
+    let m = trilimb::model::RobotModel::load(&sc.model_path).unwrap();
+    let r = common::run_seeds(&m, &sc, &[1]).remove(0);
+    let at = |want: &dyn Fn(&EventKind) -> bool| {
+        r.events
+            .iter()
+            .filter(|e| want(&e.kind))
+            .map(|e| e.time)
+            .collect::<Vec<f64>>()
+    };
+    let two = at(&|k| {
+        matches!(
+            k,
+            EventKind::Plan(PlanEvent::SwingPhase {
+                phase: ClimbPhase::Two,
+                ..
+            })
+        )
+    });
+    let replanned = at(&|k| matches!(k, EventKind::Plan(PlanEvent::GoalReplanned { .. })));
+    let waited = at(&|k| matches!(k, EventKind::Plan(PlanEvent::MoveWaiting { .. })));
+    let gone = at(&|k| matches!(k, EventKind::Sim(SimEvent::ObstacleDespawned { .. })));
+    let objectives = at(&|k| matches!(k, EventKind::Plan(PlanEvent::Objective { .. })));
+    assert_eq!(two.len(), 1, "{two:?}");
+    // At once: within 0.1 s of phase 2 (replan_after is 3 s).
+    assert_eq!(replanned.len(), 1, "{replanned:?}");
+    assert!(replanned[0] - two[0] < 0.1, "{two:?} {replanned:?}");
+    // It waited while the ball was there, and planned the move again after it left.
+    assert!(
+        !waited.is_empty() && waited.iter().all(|&t| t < gone[0]),
+        "{waited:?}"
+    );
+    assert_eq!(objectives.len(), 2, "{objectives:?}");
+    assert!(objectives[1] >= gone[0], "{objectives:?} {gone:?}");
+    assert!(r.verdict.passed(), "{:?}", r.verdict);
+}

@@ -98,6 +98,13 @@ pub enum PlanEvent {
         why: String,
         obstacles: Vec<String>,
     },
+    /// After a goal re-plan the first grade found no valid path yet (`why`): the robot
+    /// waits `wait` s in the three-cup stance and plans again.
+    MoveWaiting {
+        limb: String,
+        why: String,
+        wait: f64,
+    },
     /// A climb's cup holds: its move is done.
     MoveDone { limb: String },
     /// Every move of a climb is done.
@@ -214,6 +221,10 @@ impl std::fmt::Display for PlanEvent {
                 "{planner}: the path ahead passes {:.1} mm from {}: re-planned from where the limb is ({waypoints} waypoints, {length:.2} rad, {millis:.1} ms, {duration:.1} s)",
                 ahead.max(0.0) * 1e3,
                 obstacles.join(", ")
+            ),
+            PlanEvent::MoveWaiting { limb, why, wait } => write!(
+                f,
+                "the re-planned move of cup {limb} has no valid path yet ({why}); waiting {wait:.1} s"
             ),
             PlanEvent::GoalReplanned {
                 limb,

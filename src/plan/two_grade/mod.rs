@@ -114,6 +114,11 @@ pub struct TwoGrade {
     home: Option<Home>,
     /// Phase 3 asked to re-plan the goal: the next steps return the cup home.
     retreat: bool,
+    /// The cup is on its way back (phase 3's goal re-plan) until the move is planned again:
+    /// neither the second grade nor a baseline's re-plan acts on that way.
+    homing: bool,
+    /// s waited in the three-cup stance for a re-planned move's path to clear.
+    waited: f64,
     /// Goal re-plans of the current move so far.
     replans: usize,
 }
@@ -153,6 +158,8 @@ impl TwoGrade {
             objectives: Vec::new(),
             home: None,
             retreat: false,
+            homing: false,
+            waited: 0.0,
             replans: 0,
         }
     }
@@ -328,6 +335,7 @@ impl TwoGrade {
         });
         self.plan = Some(plan);
         self.grade2 = Grade2::default();
+        self.homing = false;
         Ok(steps)
     }
 
@@ -389,7 +397,8 @@ impl TwoGrade {
             },
             Step::Attach {
                 limb,
-                timeout: p.attach_timeout,
+                // The creep from the larger standoff (the rim's) takes longer.
+                timeout: p.attach_timeout + standoff / p.creep_speed.max(1e-3),
                 creep: Some(Creep {
                     flush: home.ankle,
                     normal: home.normal,
@@ -461,6 +470,7 @@ impl Planner for TwoGrade {
             // Phase 3 re-plans the goal: the cup goes home first; the move is planned
             // again (stage Plan) once it holds there.
             self.retreat = false;
+            self.homing = true;
             self.stage = MoveStage::Plan;
             return match self.retreat_steps(problem) {
                 Some(steps) => Next::Steps(steps),
@@ -483,7 +493,23 @@ impl Planner for TwoGrade {
         match self.plan_move(problem, termination, report) {
             Ok(steps) => {
                 self.stage = MoveStage::Executing;
+                self.waited = 0.0;
                 Next::Steps(steps)
+            }
+            // After a goal re-plan the cup holds where it stood: with no valid path yet
+            // (the obstacle still in the way) the robot waits and plans again, for at
+            // most `compliance_timeout` in all.
+            Err(why) if self.replans > 0 && self.waited < self.params.compliance_timeout => {
+                self.waited += self.params.replan_after;
+                let limb = self.moves[self.index].limb;
+                report.events.push(PlanEvent::MoveWaiting {
+                    limb: problem.model.limbs[limb].name.clone(),
+                    why,
+                    wait: self.params.replan_after,
+                });
+                Next::Steps(vec![Step::Wait {
+                    duration: self.params.replan_after,
+                }])
             }
             Err(e) => Next::Failed(e),
         }
@@ -512,7 +538,7 @@ impl Planner for TwoGrade {
         // An obstacle that vanishes while the second grade is on leaves the limb bent:
         // the second grade stays on until its phase 3 hands the swing back (without it
         // the spline would run on with the bend, into the approach).
-        if threats.now.is_empty() && !self.grade2.on {
+        if self.homing || (threats.now.is_empty() && !self.grade2.on) {
             return SwingControl::Follow { rate: 1.0 };
         }
         if self.avoidance != Avoidance::Compliance {
