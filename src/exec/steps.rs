@@ -225,7 +225,6 @@ impl Executor {
                 target,
             } => {
                 let holding = obs.cups[limb].holding();
-
                 if let Some(c) = creep.filter(|_| !holding) {
                     let waited = t - start - c.after;
                     if waited > 0.0 {
