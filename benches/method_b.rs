@@ -1,6 +1,7 @@
 //! Method B: one first-grade search (the paper's 100 generations) for climb_wall's move,
 //! and one virtual-compliance tick (bar loads, fuzzy inference, joint corrections) with a
-//! ball 15 mm from the thigh.
+//! ball 15 mm from the thigh, with the bundled rule file and with its other choices of
+//! eq. 14's resultant and of the defuzzification.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
@@ -69,6 +70,32 @@ fn bench(c: &mut Criterion) {
     c.bench_function("compliance_tick", |b| {
         b.iter(|| black_box(comp.tick(&model, black_box(&poses), &obstacles).dq))
     });
+    // The same tick with the other choices of the rule file (eq. 14, defuzzification).
+    let text = std::fs::read_to_string(root.join("models/compliance.toml")).unwrap();
+    for (resultant, defuzzify) in [
+        ("sum", "weighted"),
+        ("vector", "centroid"),
+        ("vector", "weighted"),
+    ] {
+        let variant: String = text
+            .lines()
+            .map(|l| {
+                if l.starts_with("resultant =") {
+                    format!("resultant = \"{resultant}\"")
+                } else if l.starts_with("defuzzify =") {
+                    format!("defuzzify = \"{defuzzify}\"")
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        let rules = RuleBase::parse(Path::new("variant.toml"), &variant).unwrap();
+        let comp = Compliance::new(&model, rules, 0);
+        c.bench_function(&format!("compliance_tick_{resultant}_{defuzzify}"), |b| {
+            b.iter(|| black_box(comp.tick(&model, black_box(&poses), &obstacles).dq))
+        });
+    }
 }
 
 criterion_group!(benches, bench);

@@ -50,16 +50,19 @@ fn centre(s: trilimb::plan::compliance::FuzzySet) -> f64 {
 #[test]
 fn input_membership_follows_the_trapezoids_of_the_rule_file() {
     let rb = rules();
-    // ZE = [0, 0, 0.15, 0.25], SE = [0.15, 0.25, 0.25, 0.40]
+    let input = |n: &str| rb.input.iter().find(|(k, _)| k == n).unwrap().1;
+    let (ze, se) = (input("ZE"), input("SE"));
+    // ZE's falling edge is SE's rising one (the bundled sets overlap in pairs).
+    assert_eq!((ze.c, ze.d), (se.a, se.b));
     let m = rb.fuzzify(0.0);
     assert_eq!(m[0], 1.0);
     assert!(m[1..].iter().all(|&x| x == 0.0));
-    let m = rb.fuzzify(0.20);
+    let m = rb.fuzzify((ze.c + ze.d) / 2.0);
     assert!(
         (m[0] - 0.5).abs() < 1e-12 && (m[1] - 0.5).abs() < 1e-12,
         "{m:?}"
     );
-    let m = rb.fuzzify(0.25);
+    let m = rb.fuzzify(se.b);
     assert!(
         (m[1] - 1.0).abs() < 1e-12 && m[0] == 0.0 && m[2] == 0.0,
         "{m:?}"
@@ -82,7 +85,8 @@ fn each_paper_rule_fires_on_its_pattern_and_gives_the_papers_output() {
         r.dtheta
     );
     // R2: T1 = ZE, T2 = S, T3 = ZE → Δθ3 = MS, Δθ4 = Δθ5 = MB (PM), Δθ6 = Δθ7 = Z.
-    let r = rb.infer([0.0, 0.40, 0.0]);
+    let s_peak = rb.input.iter().find(|(k, _)| k == "S").unwrap().1.b;
+    let r = rb.infer([0.0, s_peak, 0.0]);
     assert_eq!(r.fired, vec![("R2".to_string(), 1.0)]);
     assert!((r.dtheta[0] - ps).abs() < 1e-3);
     assert!((r.dtheta[1] - pm).abs() < 1e-3 && (r.dtheta[2] - pm).abs() < 1e-3);
@@ -93,8 +97,10 @@ fn each_paper_rule_fires_on_its_pattern_and_gives_the_papers_output() {
     assert!(r.dtheta[0].abs() < 1e-9);
     assert!((r.dtheta[1] - ps).abs() < 1e-3 && (r.dtheta[2] - ps).abs() < 1e-3);
     assert!((r.dtheta[3] - pm).abs() < 1e-3 && (r.dtheta[4] - pm).abs() < 1e-3);
-    // No pattern, no rule.
-    assert!(rb.infer([0.0, 0.0, 0.0]).fired.is_empty());
+    // No torque anywhere: only the all-ZE rule, and no correction.
+    let r = rb.infer([0.0, 0.0, 0.0]);
+    assert_eq!(r.fired, vec![("R0 all ZE".to_string(), 1.0)]);
+    assert!(r.dtheta.iter().all(|d| d.abs() < 1e-12), "{:?}", r.dtheta);
     // The full base fires R1 on R1's pattern too (with its own bar rules beside it).
     assert!(rules()
         .infer([0.0, 0.0, 2.0])

@@ -18,8 +18,15 @@
 //!   analytically from the joint axes. θ4 and θ5 both map to the hip pitch, θ6 and θ7 to
 //!   the knee (the sidecar's `paper_joint_map`); a joint driven by two paper joints takes
 //!   their mean.
-//! - AND is the minimum, rule outputs aggregate by the maximum, clipped sets are
-//!   defuzzified by their centroid on a sampled universe.
+//! - Eq. 14's "composition" of a bar's sphere forces is the rule file's `resultant`: "sum"
+//!   adds their magnitudes, "vector" adds them as vectors (each along the direction from
+//!   the obstacle to its sphere, Fig. 12) and takes the length of the resultant.
+//! - AND is the minimum. The rule file's `defuzzify` says how the fired rules become one
+//!   Δθ per joint: "centroid" (Mamdani: clipped sets aggregated by the maximum, the
+//!   centroid of the aggregate on a sampled universe) or "weighted" (each fired rule's set
+//!   centroid weighted by its firing strength; the strength short of 1, when the fired
+//!   rules' strengths sum to less, votes for no correction, so a weakly fired rule gives a
+//!   small correction).
 
 use crate::error::{BadInput, Result};
 use crate::kin::check::KnownObstacle;
@@ -64,11 +71,51 @@ pub struct Rule {
     pub then: Vec<(u8, usize)>,
 }
 
+/// How eq. 14 composes the sphere forces of one bar into its resultant F_i.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Resultant {
+    /// F_i = Σ_j |F_ij|: the magnitudes added (every sphere pushes the same way).
+    #[default]
+    Sum,
+    /// F_i = |Σ_j F_ij n_ij|, n_ij the unit vector from the obstacle to sphere j: the
+    /// paper's composition of forces (Fig. 12). Spheres pushed from opposite sides cancel.
+    Vector,
+}
+
+impl Resultant {
+    /// Eq. 14: the resultant of a bar's sphere forces `forces` (each F_ij n_ij, 1/mm²).
+    pub fn compose(self, forces: &[Vector3<f64>]) -> f64 {
+        match self {
+            Resultant::Sum => forces.iter().map(|f| f.norm()).sum(),
+            Resultant::Vector => forces.iter().sum::<Vector3<f64>>().norm(),
+        }
+    }
+}
+
+/// How the fired rules' output sets become one Δθ per joint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Defuzzify {
+    /// Mamdani: each rule clips its set at its strength, the clipped sets aggregate by the
+    /// maximum, Δθ is the aggregate's centroid. One fired set gives its centroid whatever
+    /// its strength.
+    #[default]
+    Centroid,
+    /// Σ α_r c_r / max(1, Σ α_r) over the rules that speak for the joint (c_r the centroid
+    /// of the rule's set, α_r its strength): the strength short of 1 votes for Δθ = 0, so
+    /// the correction grows with the strength.
+    Weighted,
+}
+
 /// The controller's data: eq. 15's constants, the input and output sets and the rules.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RuleBase {
     /// a of eq. 15.
     pub exponent: f64,
+    /// Eq. 14: how a bar's sphere forces compose.
+    pub resultant: Resultant,
+    pub defuzzify: Defuzzify,
     /// mm, the smallest d used in eq. 15.
     pub min_distance_mm: f64,
     /// m: obstacles farther than this from every sphere exert nothing (an efficiency
@@ -81,9 +128,11 @@ pub struct RuleBase {
     /// Output sets (Δθ, degrees per control tick) by name, in file order.
     pub output: Vec<(String, FuzzySet)>,
     pub rules: Vec<Rule>,
-    /// The sampled output universe and each output set's membership on it.
+    /// The sampled output universe, each output set's membership on it, and each output
+    /// set's centroid on it (degrees).
     grid: Vec<f64>,
     table: Vec<Vec<f64>>,
+    centroids: Vec<f64>,
 }
 
 #[derive(Deserialize)]
@@ -93,6 +142,10 @@ struct RuleFile {
     min_distance_mm: f64,
     range: f64,
     bars: [String; 3],
+    #[serde(default)]
+    resultant: Resultant,
+    #[serde(default)]
+    defuzzify: Defuzzify,
     #[serde(default = "default_samples")]
     samples: usize,
     input: BTreeMap<String, [f64; 4]>,
@@ -234,12 +287,27 @@ impl RuleBase {
         let grid: Vec<f64> = (0..f.samples)
             .map(|k| lo + (hi - lo) * k as f64 / (f.samples - 1) as f64)
             .collect();
-        let table = output
+        let table: Vec<Vec<f64>> = output
             .iter()
             .map(|(_, s)| grid.iter().map(|&x| s.mu(x)).collect())
             .collect();
+        let centroids = table
+            .iter()
+            .zip(&output)
+            .map(|(m, (_, s))| {
+                let den: f64 = m.iter().sum();
+                if den > 0.0 {
+                    m.iter().zip(&grid).map(|(m, x)| m * x).sum::<f64>() / den
+                } else {
+                    // A set narrower than the grid step: its point.
+                    s.b
+                }
+            })
+            .collect();
         Ok(RuleBase {
             exponent: f.exponent,
+            resultant: f.resultant,
+            defuzzify: f.defuzzify,
             min_distance_mm: f.min_distance_mm,
             range: f.range,
             bars: f.bars,
@@ -248,6 +316,7 @@ impl RuleBase {
             rules,
             grid,
             table,
+            centroids,
         })
     }
 
@@ -257,11 +326,13 @@ impl RuleBase {
     }
 
     /// Fuzzy inference for bar torques `t` (1/mm): each rule's firing strength (min of
-    /// its antecedents), the clipped output sets aggregated by max per paper joint, and
-    /// their centroids (degrees; 0 when no rule speaks for a joint).
+    /// its antecedents) and, per paper joint, Δθ by [`RuleBase::defuzzify`] (degrees; 0
+    /// when no rule speaks for a joint).
     pub fn infer(&self, t: [f64; 3]) -> Inference {
         let mu: Vec<Vec<f64>> = t.iter().map(|&x| self.fuzzify(x)).collect();
         let mut strength = [[0.0f64; 9]; 5];
+        // Per paper joint: Σ α_r c_r and Σ α_r (the weighted defuzzification).
+        let mut weighted = [(0.0f64, 0.0f64); 5];
         let mut fired = Vec::new();
         for r in &self.rules {
             let alpha = (0..3)
@@ -272,11 +343,22 @@ impl RuleBase {
             }
             fired.push((r.name.clone(), alpha));
             for &(joint, set) in &r.then {
-                let s = &mut strength[(joint - 3) as usize][set];
+                let k = (joint - 3) as usize;
+                let s = &mut strength[k][set];
                 *s = s.max(alpha);
+                weighted[k].0 += alpha * self.centroids[set];
+                weighted[k].1 += alpha;
             }
         }
         let mut dtheta = [0.0; 5];
+        if self.defuzzify == Defuzzify::Weighted {
+            for (out, (num, den)) in dtheta.iter_mut().zip(weighted) {
+                if den > 0.0 {
+                    *out = num / den.max(1.0);
+                }
+            }
+            return Inference { fired, dtheta };
+        }
         for (k, out) in dtheta.iter_mut().enumerate() {
             let (mut num, mut den) = (0.0, 0.0);
             for (g, &x) in self.grid.iter().enumerate() {
@@ -318,6 +400,11 @@ pub struct ComplianceTick {
     pub dtheta: [f64; 5],
     /// The correction applied to the moving limb's hip yaw, hip pitch and knee (rad).
     pub dq: [f64; 3],
+    /// m, the moving limb's clearance to the obstacles (sphere model) the second grade
+    /// saw this tick, and the rate it set the spline's clock to (1 = as planned); NaN
+    /// and 1 from [`Compliance::tick`] alone (the planner fills them in).
+    pub clearance: f64,
+    pub rate: f64,
 }
 
 /// The virtual compliance of one moving limb.
@@ -377,6 +464,8 @@ impl Compliance {
             (p.rotation * jt.axis.into_inner(), p.translation.vector)
         });
         let (mut force, mut torque, mut grad) = ([0.0; 3], [0.0; 3], [0.0; 3]);
+        // One bar's sphere forces from one obstacle (F_ij n_ij).
+        let mut parts: Vec<Vector3<f64>> = Vec::with_capacity(8);
         for (bar, list) in self.spheres.iter().enumerate() {
             if list.is_empty() {
                 continue;
@@ -389,7 +478,7 @@ impl Compliance {
             // Joints upstream of the bar: yaw moves bar 3 (coxa) and everything beyond it.
             let moved_by = 3 - bar;
             for o in obstacles {
-                let mut f_bar = 0.0;
+                parts.clear();
                 for &i in list {
                     let s = &model.contact_spheres[i];
                     let c = centre(i);
@@ -404,15 +493,18 @@ impl Compliance {
                         continue;
                     }
                     let d = (gap * 1e3).max(self.rules.min_distance_mm);
-                    f_bar += d.powf(-a);
+                    let f = d.powf(-a);
+                    // n: the way out of the obstacle, the sphere's force direction.
                     let n = if proj.is_inside { q - c } else { c - q };
                     let n = n.try_normalize(1e-12).unwrap_or_else(Vector3::z);
+                    parts.push(n * f);
                     // ∂(d^−a)/∂θ = −a d^(−a−1) ∂d/∂θ, ∂d/∂θ = n·(axis × (c − p)) (mm/rad).
                     for (k, (axis, p)) in joints.iter().enumerate().take(moved_by) {
                         let dd = n.dot(&axis.cross(&(c - p))) * 1e3;
                         grad[k] += -a * d.powf(-a - 1.0) * dd;
                     }
                 }
+                let f_bar = self.rules.resultant.compose(&parts);
                 if f_bar > 0.0 {
                     let oc = o.pose.translation.vector;
                     let h = distance_to_segment(&oc, &p0, &p1) * 1e3;
@@ -452,6 +544,8 @@ impl Compliance {
             fired: inf.fired,
             dtheta: inf.dtheta,
             dq,
+            clearance: f64::NAN,
+            rate: 1.0,
         }
     }
 }

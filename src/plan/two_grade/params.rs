@@ -120,6 +120,10 @@ declare_params! {
         /// m a perceived obstacle moves before the path ahead is checked against it again
         /// (also one the swing was already taken past).
         recheck_distance: f64 = 0.005, from 0.0, to 100.0;
+        /// Second grade (ours, not the paper's): the spline's clock slows with the limb's
+        /// clearance to a stop at `stop_clearance`. Off, it runs at the planned rate except
+        /// where it waits at the approach knot or for the free cup's surface gap.
+        clock_slowdown: bool = true, from 0, to 1;
     }
 }
 

@@ -8,7 +8,7 @@ use super::{positions, Grade2, Threats, TwoGrade};
 use crate::kin;
 use crate::kin::check::KnownObstacle;
 use crate::plan::climb_replan::{Avoidance, SwingQuery, GOAL_CLEARANCE};
-use crate::plan::compliance::Compliance;
+use crate::plan::compliance::{Compliance, ComplianceTick};
 use crate::plan::spline::CubicSpline;
 use crate::plan::step::LimbPath;
 use crate::plan::{
@@ -125,8 +125,13 @@ impl TwoGrade {
         }
         self.grade2.ticks += 1;
         self.compliance_ticks += 1;
-        let mut rate =
-            ((here - p.stop_clearance) / (p.threat_clearance - p.stop_clearance)).clamp(0.0, 1.0);
+        // Ours, not the paper's: the clock slows with the limb's clearance, to a stop at
+        // `stop_clearance` (`clock_slowdown`).
+        let mut rate = if p.clock_slowdown {
+            ((here - p.stop_clearance) / (p.threat_clearance - p.stop_clearance)).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
         // Never approach the wall bent: wait at the approach knot.
         if s >= approach_at {
             rate = 0.0;
@@ -147,7 +152,11 @@ impl TwoGrade {
                 rate = 0.0;
             }
         }
-        report.telemetry.push(Telemetry::Compliance(tick));
+        report.telemetry.push(Telemetry::Compliance(ComplianceTick {
+            clearance: here,
+            rate,
+            ..tick
+        }));
         if here >= p.resume_clearance && self.grade2.ticks.is_multiple_of(5) {
             // Phase 3: the first grade takes over with a spline from where the limb is
             // commanded through the knots still ahead, the compliance's bend fading out by
