@@ -114,7 +114,7 @@ fuzz_target!(|i: Input| {
     text += &format!(
         "\n[sim]\ndt = 0.001\ncontrol_rate = 100\nsolver_iterations = {}\narticulation = \"{}\"\n",
         1 + i.solver_iterations % 8,
-        ["multibody", "hybrid", "impulse"][usize::from(i.articulation % 3)]
+        ["multibody", "hybrid", "impulse", "per_leg"][usize::from(i.articulation % 4)]
     );
     text += "\n[task]\nplanner = \"script\"\n[[task.step]]\nkind = \"hold\"\nduration = 0.05\n";
     if let Some((xyz, r, spawn, v)) = i.obstacle {

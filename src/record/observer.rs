@@ -23,7 +23,7 @@ impl RunObserver for Recorder {
             ("command_line".to_string(), self.command_line.clone()),
             (
                 "articulation".to_string(),
-                format!("{:?}", sc.sim.articulation).to_lowercase(),
+                sc.sim.articulation.name().to_string(),
             ),
         ]);
         let file_name = |p: &Path| {

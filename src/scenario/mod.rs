@@ -287,6 +287,18 @@ pub enum Articulation {
     PerLeg,
 }
 
+impl Articulation {
+    /// The name a scenario file gives it (`[sim] articulation`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Articulation::Multibody => "multibody",
+            Articulation::Hybrid => "hybrid",
+            Articulation::Impulse => "impulse",
+            Articulation::PerLeg => "per_leg",
+        }
+    }
+}
+
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PerceptionSpec {
