@@ -479,12 +479,13 @@ fn the_three_variants_on_climb_wall_sudden_obstacle() {
     let (paper, full, no_clock) = (&results[0].1, &results[1].1, &results[2].1);
     // The whole base passes every seed, as before the calibration.
     assert_eq!(passed(full), SEEDS.len());
-    // The paper's rules are not dormant: with the calibrated sets R2 fires in the whole
-    // base and alone, and the all-ZE rule speaks whenever every bar is far.
-    for outs in [paper, full] {
-        let t = totals(outs);
-        assert!(t.get("R2").is_some_and(|(n, _)| *n > 0), "{t:?}");
-        assert!(t.get("R0 all ZE").is_some_and(|(n, _)| *n > 0), "{t:?}");
+    // The paper's rules alone avoid less than the whole base: the situations R1-R3 name
+    // cover little of this scenario (which of them fire depends on the first grade's
+    // path: with the Steps 1-6 first grade none of R0-R3 fires on these seeds; README).
+    assert!(passed(paper) < passed(full));
+    // The slow-down decides nothing here: without it every run ends as with it.
+    for (a, b) in full.iter().zip(no_clock) {
+        assert_eq!(a.passed, b.passed);
     }
     // Without the slow-down the clock never runs slower for clearance's sake than the
     // approach and surface waits make it.
