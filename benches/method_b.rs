@@ -1,5 +1,5 @@
-//! Method B: one first-grade search for climb_wall's move (the default budget: NEW POPU
-//! from 4 inner runs of at most 20 generations, then the final GA's 50), and one
+//! Method B: one first-grade search for climb_wall's move (the default budget, 100
+//! generations; `fill_new_popu` changes it), and one
 //! virtual-compliance tick (bar loads, fuzzy inference, joint corrections) with a
 //! ball 15 mm from the thigh, with the bundled rule file and with its other choices of
 //! eq. 14's resultant and of the defuzzification.

@@ -34,7 +34,7 @@ fn main() {
     let mut p = trilimb::plan::config::PlannerConfig::of(&sc)
         .unwrap()
         .two_grade;
-    // Optional overrides for trying budgets: FINAL, INNER, BALANCE, NEW_POPU, SEED; SEEDS=n
+    // Optional overrides for trying budgets: FILL (0/1), FINAL, INNER, BALANCE, NEW_POPU, SEED; SEEDS=n
     // runs seeds 0..n and prints what the paper's Figs. 9-10 claim, over them.
     let var = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
     if let Some(v) = var("FINAL") {
@@ -42,6 +42,9 @@ fn main() {
     }
     if let Some(v) = var("INNER") {
         p.inner_generations = v as usize;
+    }
+    if let Some(v) = var("FILL") {
+        p.fill_new_popu = v != 0.0;
     }
     if let Some(v) = var("NEW_POPU") {
         p.new_popu = v as usize;

@@ -124,7 +124,7 @@ fn eq_12_is_c_max_less_the_weighted_terms() {
     assert!(valid > 0 && invalid > 0, "valid {valid}, invalid {invalid}");
 }
 
-/// Steps 4–6: there are exactly `new_popu` inner runs, each at most `inner_generations`
+/// Steps 4–6 with `fill_new_popu`: there are exactly `new_popu` inner runs, each at most `inner_generations`
 /// long and stopping at its first precise elite; the final GA then runs its own
 /// `final_generations`, whatever the inner runs used.
 #[test]
@@ -134,6 +134,7 @@ fn new_popu_is_filled_and_the_final_ga_runs_its_own_generations() {
     let mp = problem(&s, &checker);
     for (new_popu, inner, last) in [(4, 50, 20), (3, 5, 7), (6, 2, 0)] {
         let p = TwoGradeParams {
+            fill_new_popu: true,
             new_popu,
             inner_generations: inner,
             final_generations: last,
@@ -179,8 +180,10 @@ fn the_precision_requirement_has_a_balance_tolerance() {
     let s = setup(0.03);
     let checker = Checker::new(&s.model);
     let mp = problem(&s, &checker);
-    let p = TwoGradeParams::default();
-    assert!(p.precision_balance > 0.0);
+    let p = TwoGradeParams {
+        precision_balance: 0.05,
+        ..TwoGradeParams::default()
+    };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     let fg = first_grade(&mp, &p, &mut rng);
     let o = &fg.ranked[0].1;

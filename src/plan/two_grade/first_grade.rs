@@ -471,9 +471,15 @@ pub fn first_grade(mp: &MoveProblem, p: &TwoGradeParams, rng: &mut ChaCha8Rng) -
             aborted: pop.iter().filter(|x| !x.1.valid()).count(),
         });
     };
-    // Steps 1-4, once per place in NEW POPU: every inner run goes until its elite meets the
-    // precision requirement or `inner_generations` have passed, so NEW POPU is always full.
-    for _ in 0..p.new_popu.max(1) {
+    // Steps 1-4. With `fill_new_popu` there is one inner run per place in NEW POPU, each
+    // going until its elite meets the precision requirement or `inner_generations` have
+    // passed; without it the inner runs share `generations` − `final_generations`.
+    let inner_budget = if p.fill_new_popu {
+        usize::MAX
+    } else {
+        p.generations.saturating_sub(p.final_generations)
+    };
+    while new_popu.len() < p.new_popu.max(1) && used < inner_budget {
         // Step 1: a random POPU (one individual keeps the limb where it is).
         let mut pop: Vec<(Vec<f64>, Objective)> = (0..n)
             .map(|i| {
@@ -488,7 +494,7 @@ pub fn first_grade(mp: &MoveProblem, p: &TwoGradeParams, rng: &mut ChaCha8Rng) -
             .collect();
         let mut precise = false;
         let mut generations = 0;
-        while generations < p.inner_generations.max(1) {
+        while generations < p.inner_generations.max(1) && used < inner_budget {
             evolve(&mut pop, rng, &mut stats, run, used, p.mutation_sigma);
             used += 1;
             generations += 1;
@@ -521,8 +527,14 @@ pub fn first_grade(mp: &MoveProblem, p: &TwoGradeParams, rng: &mut ChaCha8Rng) -
         let o = mp.eval_genes(p, &g);
         pop.push((g, o));
     }
-    // Step 6: the final GA runs its own `final_generations`.
-    for _ in 0..p.final_generations {
+    // Step 6: the final GA runs its own `final_generations` (without `fill_new_popu`, at
+    // least that many, on to generation `generations`).
+    let total = if p.fill_new_popu {
+        used + p.final_generations
+    } else {
+        p.generations.max(used + p.final_generations)
+    };
+    while used < total {
         evolve(
             &mut pop,
             rng,

@@ -18,12 +18,12 @@
 //!   (Step 3) with the elitist model (Step 4) and stops when its elite meets the precision
 //!   requirement (within tolerances: `precision`, `precision_tilt_deg`,
 //!   `precision_balance`) or after `inner_generations` (50) generations; its elite goes
-//!   into NEW POPU. There are exactly `new_popu` inner runs, so NEW POPU is always full
-//!   (the paper fills it to a population; `new_popu` states how many, 4 by default, for
-//!   the time budget). NEW POPU, filled up to the population by reproduction, crossover
-//!   and mutation of its members (Step 5), seeds the final GA, which runs its own
-//!   `final_generations`; its elite is the objective (Step 6). The generation budget is
-//!   therefore at most `new_popu` × `inner_generations` + `final_generations`.
+//!   into NEW POPU. With `fill_new_popu` there are exactly `new_popu` inner runs, so NEW
+//!   POPU is always full, and the final GA runs its own `final_generations`; without it
+//!   (the default) the inner runs share `generations` − `final_generations` and the final
+//!   GA runs on to generation `generations`. NEW POPU, filled up to the population by
+//!   reproduction, crossover and mutation of its members (Step 5), seeds the final GA;
+//!   its elite is the objective (Step 6).
 //! - f1 ∈ {0, 1}: invalid ([`Invalid`]); f2: the collision amount, how far the body and the
 //!   moving limb come inside `clearance` of a known obstacle or a steel surface (m); f3: the
 //!   distance from the cup face to the objective point (m) plus `w_tilt` × the angle between

@@ -8,17 +8,25 @@ declare_params! {
     /// Parameters of the two-grade planner (scenario `[task.two_grade]`).
     pub struct TwoGradeParams {
         population: usize = 50, from 1, to limits::POPULATION;
-        /// At most this many generations per inner run (Step 4 says at most 50; 20 here:
-        /// an inner run's elite gains little after ~20 generations at `mutation_sigma`, and
-        /// the final GA's finer steps are where precision comes from; README, Method B).
-        inner_generations: usize = 20, from 1, to limits::GENERATIONS;
-        /// Size of the NEW POPU array (Steps 4–5): this many inner runs, each putting its
-        /// elite there. The paper fills it to a population; 4 keeps the first grade within
-        /// its time budget (README, Method B).
+        /// Steps 1–6 as the paper states them (on) or the round-one budget (off, the
+        /// default). On: exactly `new_popu` inner runs, each at most `inner_generations`
+        /// and stopping at a precise elite, fill NEW POPU; the final GA then runs its own
+        /// `final_generations` (at most `new_popu` × `inner_generations` +
+        /// `final_generations` in all; README, Method B, for 20 and 50). Off: the inner
+        /// runs share `generations` − `final_generations`, so NEW POPU may hold fewer than
+        /// `new_popu`, and the final GA runs on to generation `generations`. Off by default
+        /// because with it on, `climb_wall_two_cups` seed 3 tears cup a off the wall in the
+        /// second move's weight shift (160 N pull-off, README).
+        fill_new_popu: bool = false, from 0, to 1;
+        /// Generations overall with `fill_new_popu` off (Step 6).
+        generations: usize = 100, from 1, to limits::GENERATIONS;
+        /// At most this many generations per inner run (Step 4: "at most 50").
+        inner_generations: usize = 50, from 1, to limits::GENERATIONS;
+        /// Size of the NEW POPU array (Steps 4–5).
         new_popu: usize = 4, from 1, to limits::POPULATION;
-        /// Generations of the final GA, seeded by NEW POPU (Steps 5–6). The first grade
-        /// runs at most `new_popu` × `inner_generations` + this many generations.
-        final_generations: usize = 50, from 0, to limits::GENERATIONS;
+        /// Generations of the final GA: at least this many with `fill_new_popu` off, exactly
+        /// this many with it on.
+        final_generations: usize = 10, from 0, to limits::GENERATIONS;
         /// First-grade searches (each with fresh random populations) before a move is given
         /// up when no objective yields a valid path.
         attempts: usize = 3, from 0, to limits::ATTEMPTS;
@@ -43,7 +51,7 @@ declare_params! {
         precision: f64 = 0.01, from ABOVE_ZERO, to 100.0;
         precision_tilt_deg: f64 = 2.0, from 0.0, to 180.0;
         /// N·m of balance excess (f4) the precision requirement allows.
-        precision_balance: f64 = 0.05, from 0.0, to 1e3;
+        precision_balance: f64 = 0.0, from 0.0, to 1e3;
         /// deg: an objective whose cup would meet the wall more tilted than this is not used
         /// (the vacuum grips within the sidecar's attach tilt; the cup also droops on its
         /// sprung ankle).
