@@ -1,5 +1,5 @@
 //! Method B: one first-grade search for climb_wall's move (the default budget, 100
-//! generations; `fill_new_popu` changes it), and one
+//! generations, and Steps 1-6 as printed with `fill_new_popu`: 4 x 20 + 50), and one
 //! virtual-compliance tick (bar loads, fuzzy inference, joint corrections) with a
 //! ball 15 mm from the thigh, with the bundled rule file and with its other choices of
 //! eq. 14's resultant and of the defuzzification.
@@ -49,6 +49,22 @@ fn bench(c: &mut Criterion) {
             seed += 1;
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
             black_box(first_grade(&mp, &p, &mut rng).ranked.len())
+        })
+    });
+    // Steps 1-6 as printed (`fill_new_popu`), with the budget the README measures it on:
+    // four inner runs of at most 20 generations, then 50 of the final GA.
+    let fill = trilimb::plan::two_grade::TwoGradeParams {
+        fill_new_popu: true,
+        inner_generations: 20,
+        final_generations: 50,
+        precision_balance: 0.05,
+        ..p
+    };
+    g.bench_function("first_grade_steps_1_6", |b| {
+        b.iter(|| {
+            seed += 1;
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            black_box(first_grade(&mp, &fill, &mut rng).ranked.len())
         })
     });
     g.finish();

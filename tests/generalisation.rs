@@ -217,13 +217,7 @@ fn phase_three_follows_an_obstacle_that_vanishes_during_phase_two() {
     ball.despawn = Some(ball.spawn + 1.5);
     let m = trilimb::model::RobotModel::load(&sc.model_path).unwrap();
     for r in common::run_seeds(&m, &sc, &[0, 1]) {
-        let at = |want: &dyn Fn(&EventKind) -> bool| {
-            r.events
-                .iter()
-                .filter(|e| want(&e.kind))
-                .map(|e| e.time)
-                .collect::<Vec<f64>>()
-        };
+        let at = |want: &dyn Fn(&EventKind) -> bool| common::event_times(&r, want);
         let gone = at(&|k| matches!(k, EventKind::Sim(SimEvent::ObstacleDespawned { .. })));
         let two = at(&|k| {
             matches!(
@@ -290,13 +284,7 @@ fn an_obstacle_at_the_approach_re_plans_the_goal_at_once() {
     let sc = Scenario::parse(&path, text).unwrap();
     let m = trilimb::model::RobotModel::load(&sc.model_path).unwrap();
     let r = common::run_seeds(&m, &sc, &[1]).remove(0);
-    let at = |want: &dyn Fn(&EventKind) -> bool| {
-        r.events
-            .iter()
-            .filter(|e| want(&e.kind))
-            .map(|e| e.time)
-            .collect::<Vec<f64>>()
-    };
+    let at = |want: &dyn Fn(&EventKind) -> bool| common::event_times(&r, want);
     let two = at(&|k| {
         matches!(
             k,
@@ -322,4 +310,168 @@ fn an_obstacle_at_the_approach_re_plans_the_goal_at_once() {
     assert_eq!(objectives.len(), 2, "{objectives:?}");
     assert!(objectives[1] >= gone[0], "{objectives:?} {gone:?}");
     assert!(r.verdict.passed(), "{:?}", r.verdict);
+}
+
+/// Issue #15, cup strikes: the second grade's bend took the free cup down onto the floor
+/// (seeds 5 and 67 of the generalisation sweep, a still capsule and a still cylinder by
+/// the coxa; 5 and 0 mm/s) because its surface check used the objective's body pose and
+/// the commanded joints, and the cup as sensed sat nearer the floor than that. Now the
+/// shortfall counts against the bend, and the free cup meets no surface but the wall,
+/// where it attaches.
+#[test]
+fn the_bend_keeps_the_free_cup_off_the_floor() {
+    use trilimb::run::EventKind;
+    use trilimb::sim::{SimEvent, Struck};
+    let base = sweep();
+    let m = trilimb::model::RobotModel::load(&base.model_path).unwrap();
+    for seed in [5, 67] {
+        let sc = base.for_seed(seed);
+        let r = common::run_seeds(&m, &sc, &[seed]).remove(0);
+        let floor = common::event_times(
+            &r,
+            |k| matches!(k, EventKind::Sim(SimEvent::CupStruck { what: Struck::Surface(s), .. }) if s != "wall"),
+        );
+        assert!(
+            floor.is_empty(),
+            "seed {seed}: the free cup struck the floor at {floor:?} s"
+        );
+        assert!(r.verdict.passed(), "seed {seed}");
+    }
+}
+
+/// Issue #15, "no clear way on": an obstacle that held the limb bent far from its path
+/// (seed 48 of the generalisation sweep, a still ball across the knee's path: the hip
+/// pitch bent by a whole radian) left no hand-back, because every fade of the bend along
+/// the path ahead took the cup through the floor; the run waited out its 20 s. Now the
+/// limb un-bends in place, one joint after another if need be, back onto the path the
+/// first grade checked, and the climb ends on the wall.
+#[test]
+fn a_large_bend_is_taken_back_in_place_when_no_fade_ahead_is_clear() {
+    use trilimb::plan::{ClimbPhase, PlanEvent};
+    use trilimb::run::EventKind;
+    use trilimb::sim::{SimEvent, Struck};
+    let base = sweep();
+    let m = trilimb::model::RobotModel::load(&base.model_path).unwrap();
+    let seed = 48;
+    let r = common::run_seeds(&m, &base.for_seed(seed), &[seed]).remove(0);
+    let three = common::event_times(&r, |k| {
+        matches!(
+            k,
+            EventKind::Plan(PlanEvent::SwingPhase {
+                phase: ClimbPhase::Three,
+                ..
+            })
+        )
+    });
+    let floor = common::event_times(
+        &r,
+        |k| matches!(k, EventKind::Sim(SimEvent::CupStruck { what: Struck::Surface(s), .. }) if s != "wall"),
+    );
+    assert_eq!(three.len(), 1, "phase 3 at {three:?}");
+    assert!(
+        floor.is_empty(),
+        "the free cup struck the floor at {floor:?} s"
+    );
+    assert!(r.verdict.passed(), "{:?}", r.verdict.criteria);
+}
+
+/// The un-bend spline starts where the limb is commanded (the path at `s` plus the bend),
+/// reaches the unbent path at `s` with each joint in turn, and then runs through the
+/// original knots after `s`; the approach knot it reports is the original one.
+#[test]
+fn the_unbend_spline_goes_back_to_the_path_then_along_it() {
+    use trilimb::plan::spline::CubicSpline;
+    use trilimb::plan::two_grade::motion::{unbend_spline, UNBEND_ORDERS};
+    use trilimb::plan::two_grade::TwoGradeParams;
+    let p = TwoGradeParams::default();
+    let knots: Vec<Vec<f64>> = (0..5)
+        .map(|i| vec![0.1 * i as f64, 0.5 - 0.05 * i as f64, -1.0 + 0.1 * i as f64])
+        .collect();
+    let spline = CubicSpline::paced(&knots, p.exec_speed, 0.2);
+    let s = 0.5 * (spline.times()[1] + spline.times()[2]);
+    let offset = [-0.3, -0.6, 0.2];
+    let here = spline.at(s);
+    for order in &UNBEND_ORDERS {
+        let (u, approach) = unbend_spline(&p, &spline, &offset, s, order, 3);
+        let start = u.at(0.0);
+        for k in 0..3 {
+            assert!((start[k] - (here[k] + offset[k])).abs() < 1e-9, "{order:?}");
+        }
+        let n = p.resume_knots;
+        let faded = &u.knots()[n * order.len()];
+        for k in 0..3 {
+            assert!((faded[k] - here[k]).abs() < 1e-9, "{order:?}: {faded:?}");
+        }
+        // After the fade: knots 2, 3, 4 of the original, the approach knot (3) second.
+        assert_eq!(&u.knots()[n * order.len() + 1..], &knots[2..]);
+        assert_eq!(&u.knots()[approach], &knots[3]);
+        // One joint at a time: when the first has faded, the others keep their bend.
+        if order.len() == 3 {
+            let first = &u.knots()[n];
+            for k in 0..3 {
+                let want = if k == order[0][0] {
+                    here[k]
+                } else {
+                    here[k] + offset[k]
+                };
+                assert!((first[k] - want).abs() < 1e-9, "{order:?} joint {k}");
+            }
+        }
+    }
+}
+
+/// `end_after_fail`: a run whose task has failed ends that long after, judged as a fail
+/// with the same task failure as the run that goes its whole duration (seed 15 of the
+/// generalisation sweep: a capsule appears on the coxa and both holding cups are torn
+/// off at 7.41 s).
+#[test]
+fn a_failed_run_ends_end_after_fail_after_the_failure() {
+    let base = sweep();
+    let m = trilimb::model::RobotModel::load(&base.model_path).unwrap();
+    let seed = 15;
+    let mut whole = base.for_seed(seed);
+    whole.end_after_fail = None;
+    let mut early = whole.clone();
+    early.end_after_fail = Some(2.0);
+    let rs: Vec<_> = [&whole, &early]
+        .iter()
+        .map(|sc| common::run_seeds(&m, sc, &[seed]).remove(0))
+        .collect();
+    let (w, e) = (&rs[0], &rs[1]);
+    assert!(!w.verdict.passed() && !e.verdict.passed());
+    assert!(
+        (w.metrics.sim_time - whole.duration).abs() < 0.02,
+        "{}",
+        w.metrics.sim_time
+    );
+    let failure = w.metrics.task_failure.clone().expect("the task failed");
+    assert_eq!(e.metrics.task_failure.as_ref(), Some(&failure));
+    let failed_at = e
+        .events
+        .iter()
+        .find(|ev| {
+            matches!(
+                &ev.kind,
+                trilimb::run::EventKind::Sim(trilimb::sim::SimEvent::CupLost { .. })
+            )
+        })
+        .map(|ev| ev.time)
+        .expect("a cup was lost");
+    assert!(
+        (e.metrics.sim_time - (failed_at + 2.0)).abs() < 0.05,
+        "ended at {} s, the cup was lost at {failed_at} s",
+        e.metrics.sim_time
+    );
+    // What the early run found failed, the whole run found failed too.
+    let failed = |r: &trilimb::run::RunResult| {
+        r.verdict
+            .criteria
+            .iter()
+            .filter(|c| !c.passed)
+            .map(|c| c.name.clone())
+            .collect::<Vec<_>>()
+    };
+    for c in failed(e) {
+        assert!(failed(w).contains(&c), "{c}");
+    }
 }

@@ -154,6 +154,14 @@ pub fn run(args: &RunArgs) -> u8 {
             ));
         }
     }
+    if let (Some(why), Some(hold)) = (&r.metrics.task_failure, sc.end_after_fail) {
+        if r.metrics.task_time.is_none() && r.metrics.sim_time < sc.duration - sc.sim.dt {
+            out.line(&format!(
+                "  ended at {:.3} s of {} s: the task failed ({why}) and the scenario's end_after_fail ends the run {hold} s later",
+                r.metrics.sim_time, sc.duration
+            ));
+        }
+    }
     if let Some(Ok(path)) = &log {
         out.line(&format!("  log: {}", path.display()));
         out.line(&format!(

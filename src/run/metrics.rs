@@ -23,6 +23,8 @@ pub(super) struct Meter {
     prev_reach: Option<(Vector3<f64>, Vec<f64>)>,
     /// Events handed to the observer so far.
     reported: usize,
+    /// s: when the task failed.
+    failed_at: Option<f64>,
 }
 
 impl Meter {
@@ -42,6 +44,7 @@ impl Meter {
             ),
             prev_reach: None,
             reported: 0,
+            failed_at: None,
         }
     }
 
@@ -57,10 +60,16 @@ impl Meter {
         self.m.infeasible = true;
     }
 
-    /// The task failed (the first reason counts).
-    pub(super) fn fail(&mut self, why: String) {
+    /// s: when the task failed (the first failure).
+    pub(super) fn failed_at(&self) -> Option<f64> {
+        self.failed_at
+    }
+
+    /// The task failed at `t` (the first reason counts).
+    pub(super) fn fail(&mut self, t: f64, why: String) {
         if self.m.task_failure.is_none() {
             self.m.task_failure = Some(why);
+            self.failed_at = Some(t);
         }
     }
 
@@ -87,7 +96,7 @@ impl Meter {
             self.m.task_time = Some(t);
         }
         if let Some(f) = failed {
-            self.fail(f.to_string());
+            self.fail(t, f.to_string());
         }
     }
 

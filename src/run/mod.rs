@@ -96,8 +96,8 @@ pub struct RunState<'m> {
 
 /// Why a run ends before its duration.
 enum Stop {
-    /// The task is done and its end state held for `end_after_done`: judged like a run
-    /// that went the whole duration.
+    /// The task is done and its end state held for `end_after_done`, or it failed
+    /// `end_after_fail` ago: judged like a run that went the whole duration.
     TaskHeld,
     /// Interrupted or out of wall time.
     Early(Status),
@@ -280,6 +280,12 @@ impl<'m> RunState<'m> {
         // The task is done and its end state has held long enough: the run ends.
         if let (Some(done), Some(hold)) = (self.meter.task_time(), self.sc.end_after_done) {
             if self.sim.time() >= done + hold - 1e-9 {
+                return Some(Stop::TaskHeld);
+            }
+        }
+        // The task has failed and the run has shown what followed for long enough.
+        if let (Some(failed), Some(hold)) = (self.meter.failed_at(), self.sc.end_after_fail) {
+            if self.sim.time() >= failed + hold - 1e-9 {
                 return Some(Stop::TaskHeld);
             }
         }

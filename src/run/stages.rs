@@ -165,11 +165,14 @@ impl RunState<'_> {
                 },
             });
             if sol.status == PlanStatus::Infeasible {
-                self.meter.fail(format!(
-                    "planner {}: infeasible: {}",
-                    self.planner.kind(),
-                    sol.detail
-                ));
+                self.meter.fail(
+                    t,
+                    format!(
+                        "planner {}: infeasible: {}",
+                        self.planner.kind(),
+                        sol.detail
+                    ),
+                );
                 if first {
                     self.meter.set_infeasible();
                     return exec::Output::default();

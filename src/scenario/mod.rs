@@ -98,6 +98,11 @@ struct ScenarioFile {
     /// ends; absent: the run lasts the whole duration.
     #[serde(default)]
     end_after_done: Option<f64>,
+    /// s: once the task has failed (the planner gave up, a holding cup was lost) the
+    /// run goes on this long and ends; its verdict is a fail whatever follows. Absent:
+    /// the run lasts the whole duration.
+    #[serde(default)]
+    end_after_fail: Option<f64>,
     #[serde(default)]
     world: WorldSpec,
     robot: RobotSpec,
@@ -479,6 +484,8 @@ pub struct Scenario {
     pub duration: f64,
     /// s the run goes on once the task is done (None: the whole duration).
     pub end_after_done: Option<f64>,
+    /// s the run goes on once the task has failed (None: the whole duration).
+    pub end_after_fail: Option<f64>,
     pub world: WorldSpec,
     pub robot: RobotSpec,
     /// The model sidecar path, resolved against the scenario's folder.
@@ -531,6 +538,7 @@ impl Scenario {
             seed: f.seed,
             duration: f.duration,
             end_after_done: f.end_after_done,
+            end_after_fail: f.end_after_fail,
             world: f.world,
             robot: f.robot,
             model_path,

@@ -142,6 +142,9 @@ impl Validator<'_> {
         if let Some(h) = f.end_after_done {
             self.within("end_after_done", h, 0.0, f.duration)?;
         }
+        if let Some(h) = f.end_after_fail {
+            self.within("end_after_fail", h, 0.0, f.duration)?;
+        }
         for (i, g) in f.world.gravity.iter().enumerate() {
             self.finite(&format!("world.gravity[{i}]"), *g)?;
         }

@@ -47,6 +47,18 @@ pub fn run_seeds(
     out.into_iter().map(|r| r.expect("ran")).collect()
 }
 
+/// The simulated times of a run's events that `want` picks, in order.
+pub fn event_times(
+    r: &trilimb::run::RunResult,
+    want: impl Fn(&trilimb::run::EventKind) -> bool,
+) -> Vec<f64> {
+    r.events
+        .iter()
+        .filter(|e| want(&e.kind))
+        .map(|e| e.time)
+        .collect()
+}
+
 /// Starts `cmd` with its output captured, sends it SIGINT after `ms` milliseconds and
 /// waits for it.
 pub fn interrupt_after(cmd: &mut std::process::Command, ms: u64) -> std::process::Output {

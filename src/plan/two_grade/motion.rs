@@ -270,3 +270,59 @@ pub fn resume_spline(
     }
     CubicSpline::paced(&knots, p.exec_speed, 0.2)
 }
+
+/// The phase-3 spline that un-bends first: from where the limb is commanded now, the
+/// compliance's bend `offset` fades out with the spline held at time `s`, and then the
+/// rest of `spline` follows unchanged from the knot after `s`: the limb goes back onto
+/// the path the first grade checked, where the fade of [`resume_spline`] along the path
+/// ahead would take a large bend through a surface. `order` lists the joints (0 hip yaw,
+/// 1 hip pitch, 2 knee) in the order they un-bend, one after the other, each over
+/// `resume_knots` samples; one entry `[0, 1, 2]` in a single group un-bends them
+/// together (see [`UNBEND_ORDERS`]). Also the index, in the new spline, of `spline`'s
+/// knot `knot` (where `s` is past it, the last knot of the fade).
+pub fn unbend_spline(
+    p: &TwoGradeParams,
+    spline: &CubicSpline,
+    offset: &[f64; 3],
+    s: f64,
+    order: &[&[usize]],
+    knot: usize,
+) -> (CubicSpline, usize) {
+    let times = spline.times();
+    let n = p.resume_knots.max(1);
+    let here = spline.at(s);
+    let mut bend = *offset;
+    let mut knots: Vec<Vec<f64>> = vec![here.iter().zip(&bend).map(|(a, o)| a + o).collect()];
+    for group in order {
+        let from = bend;
+        for i in 1..=n {
+            let u = i as f64 / n as f64;
+            let fade = 1.0 - (3.0 * u * u - 2.0 * u * u * u);
+            for &j in group.iter() {
+                bend[j] = from[j] * fade;
+            }
+            knots.push(here.iter().zip(&bend).map(|(a, o)| a + o).collect());
+        }
+    }
+    let faded = knots.len() - 1;
+    let first_ahead = times.iter().filter(|&&t| t <= s + 1e-9).count();
+    knots.extend(spline.knots()[first_ahead..].iter().cloned());
+    let at = if knot >= first_ahead {
+        faded + 1 + (knot - first_ahead)
+    } else {
+        faded
+    };
+    (CubicSpline::paced(&knots, p.exec_speed, 0.2), at)
+}
+
+/// The orders [`unbend_spline`] tries, first to last: all three joints together, then
+/// each joint alone in turn (every permutation).
+pub const UNBEND_ORDERS: [&[&[usize]]; 7] = [
+    &[&[0, 1, 2]],
+    &[&[0], &[1], &[2]],
+    &[&[0], &[2], &[1]],
+    &[&[1], &[0], &[2]],
+    &[&[1], &[2], &[0]],
+    &[&[2], &[0], &[1]],
+    &[&[2], &[1], &[0]],
+];

@@ -3,7 +3,10 @@
 //! rest of the swing.
 
 use super::first_grade::clearance_links;
-use super::motion::{limb_clearance, path_clearance, resume_spline, MovePlan, PATH_SAMPLES};
+use super::motion::{
+    limb_clearance, path_clearance, resume_spline, unbend_spline, MovePlan, PATH_SAMPLES,
+    UNBEND_ORDERS,
+};
 use super::{positions, Grade2, Threats, TwoGrade};
 use crate::kin;
 use crate::kin::check::KnownObstacle;
@@ -148,14 +151,22 @@ impl TwoGrade {
         let poses = kin::forward(model, &obs.base, obs.q);
         let tick = comp.tick(model, &poses, now);
         // The bend never takes the free cup nearer a surface than `cup_clearance` (the
-        // cup meets a surface only on its final approach).
+        // cup meets a surface only on its final approach). The gap is computed on the
+        // objective's body pose with the commanded joints; where the cup as sensed now
+        // is nearer than that (the stance legs sag, the motors lag, the cup hangs
+        // tilted), the shortfall counts against the bend too.
         let gap_with =
             |offset: &[f64; 3]| cup_surface_gap(problem, &plan, spline, swing.s, offset, li);
         let bent: [f64; 3] = std::array::from_fn(|k| swing.offset[k] + tick.dq[k]);
         let (before, after) = (gap_with(&swing.offset), gap_with(&bent));
+        let sensed =
+            problem
+                .checker
+                .surface_gap(&poses, &[model.limbs[li].cup_link], problem.environment);
+        let shortfall = (sensed - before).min(0.0);
         // The free cup's gap with the offset it keeps this tick.
         let mut here_gap = before;
-        if after >= p.cup_clearance || after >= before {
+        if after + shortfall >= p.cup_clearance || after >= before {
             swing.offset = bent;
             here_gap = after;
         }
@@ -178,11 +189,6 @@ impl TwoGrade {
         if rate > 0.0 {
             let next = (s + SURFACE_LOOKAHEAD).min(approach_at);
             let ahead = cup_surface_gap(problem, &plan, spline, next, &swing.offset, li);
-            let sensed = problem.checker.surface_gap(
-                &poses,
-                &[model.limbs[li].cup_link],
-                problem.environment,
-            );
             let closing = here_gap - ahead;
             if closing > 0.0 && (ahead < p.cup_clearance || sensed - closing < p.cup_clearance) {
                 rate = 0.0;
@@ -200,18 +206,30 @@ impl TwoGrade {
             // when the obstacle sits by the first; only if that spline is clear.
             let times = spline.times();
             let last = times.len().saturating_sub(1);
-            let mut found = None;
-            for (until, &at) in times.iter().enumerate().take(last).skip(plan.approach_knot) {
-                let resumed = resume_spline(&p, spline, &swing.offset, s, at);
-                let clear = path_clearance(
+            // A candidate's clearance from the obstacles where they will be, and whether
+            // its free cup stays `cup_clearance` off the surfaces up to spline time
+            // `until` (`bias` added to each gap).
+            let clear_of = |sp: &CubicSpline| {
+                path_clearance(
                     model,
                     &plan.objective.base,
                     &plan.objective.q,
                     li,
-                    &resumed,
+                    sp,
                     0.0,
                     places,
-                );
+                )
+            };
+            let cup_clear = |sp: &CubicSpline, until: f64, bias: f64| {
+                (0..=PATH_SAMPLES).all(|i| {
+                    let t = until * i as f64 / PATH_SAMPLES as f64;
+                    cup_surface_gap(problem, &plan, sp, t, &[0.0; 3], li) + bias >= p.cup_clearance
+                })
+            };
+            let mut found = None;
+            for (until, &at) in times.iter().enumerate().take(last).skip(plan.approach_knot) {
+                let resumed = resume_spline(&p, spline, &swing.offset, s, at);
+                let clear = clear_of(&resumed);
                 // A later knot skips part of the approach: it must leave the baselines'
                 // goal clearance, not just the hand-back's.
                 let need = if until == plan.approach_knot {
@@ -226,17 +244,31 @@ impl TwoGrade {
                 let times_ahead = times.iter().filter(|&&t| t > at.max(s) + 1e-9).count();
                 let rt = resumed.times();
                 let until_t = rt[(rt.len() - 1).saturating_sub(times_ahead)];
-                let cup_ok = (0..=PATH_SAMPLES).all(|i| {
-                    let t = until_t * i as f64 / PATH_SAMPLES as f64;
-                    cup_surface_gap(problem, &plan, &resumed, t, &[0.0; 3], li) >= p.cup_clearance
-                });
-                if clear >= need && cup_ok {
-                    found = Some((resumed, clear, times_ahead));
+                if clear >= need && cup_clear(&resumed, until_t, 0.0) {
+                    let knot = rt.len() - 1 - times_ahead;
+                    found = Some((resumed, clear, knot));
                     break;
                 }
             }
-            if let Some((resumed, clear, after)) = found {
-                let knot = resumed.times().len() - 1 - after;
+            // Where every fade along the path ahead takes the bent cup through a surface
+            // (a large bend near the floor or the wall), the limb un-bends in place first,
+            // back onto the checked path, and goes on along it; the cup as sensed now
+            // being nearer the surfaces than commanded counts against it, as for the bend.
+            for order in &UNBEND_ORDERS {
+                if found.is_some() {
+                    break;
+                }
+                let (resumed, knot) =
+                    unbend_spline(&p, spline, &swing.offset, s, order, plan.approach_knot);
+                if !cup_clear(&resumed, resumed.times()[knot], shortfall) {
+                    continue;
+                }
+                let clear = clear_of(&resumed);
+                if clear >= p.resume_path_clearance {
+                    found = Some((resumed, clear, knot));
+                }
+            }
+            if let Some((resumed, clear, knot)) = found {
                 let mut np = plan.clone();
                 np.approach_knot = knot;
                 np.spline = resumed.clone();
