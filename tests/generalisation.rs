@@ -475,3 +475,71 @@ fn a_failed_run_ends_end_after_fail_after_the_failure() {
         assert!(failed(w).contains(&c), "{c}");
     }
 }
+
+/// `cup_strikes.lift_off`: after the goal re-plan's re-grip, the cup let go of the floor
+/// and settled back onto the spot it left 16 ms later at 22 mm/s with no impulse (seed 1
+/// of the generalisation sweep with `max_replans = 1`); the criterion counted that as a
+/// strike away from the target. Now a touch within `near` of where the cup was held, at
+/// most `lift_off` after it let go, is allowed; with `lift_off = 0` the same run fails.
+#[test]
+fn a_cup_settling_back_onto_the_spot_it_left_is_not_a_strike() {
+    use trilimb::run::EventKind;
+    use trilimb::sim::SimEvent;
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/sweeps/climb_generalisation.toml");
+    let text = std::fs::read_to_string(&path).unwrap().replacen(
+        "exec_speed = 0.1\n",
+        "exec_speed = 0.1\nmax_replans = 1\n",
+        1,
+    );
+    assert!(text.contains("max_replans = 1"));
+    let base = Scenario::parse(&path, text).unwrap();
+    let m = trilimb::model::RobotModel::load(&base.model_path).unwrap();
+    let seed = 1;
+    let sc = base.for_seed(seed);
+    let mut strict = sc.clone();
+    strict.criteria.cup_strikes.as_mut().unwrap().lift_off = 0.0;
+    let rs: Vec<_> = [&sc, &strict]
+        .iter()
+        .map(|s| common::run_seeds(&m, s, &[seed]).remove(0))
+        .collect();
+    let r = &rs[0];
+    // The re-grip on the floor, its release, and the touch right after at the same spot.
+    let kinds: Vec<_> = r.events.iter().map(|e| (e.time, &e.kind)).collect();
+    let regrip = kinds
+        .iter()
+        .filter_map(|(t, k)| match k {
+            EventKind::Sim(SimEvent::CupAttached { limb, surface, at })
+                if limb == "a" && surface == "floor" =>
+            {
+                Some((*t, *at))
+            }
+            _ => None,
+        })
+        .next()
+        .expect("cup a gripped the floor again");
+    let released = kinds
+        .iter()
+        .find(|(t, k)| {
+            *t > regrip.0
+                && matches!(k, EventKind::Sim(SimEvent::CupReleased { limb }) if limb == "a")
+        })
+        .map(|(t, _)| *t)
+        .expect("and let go");
+    let settled = kinds.iter().any(|(t, k)| {
+        matches!(k, EventKind::Sim(SimEvent::CupStruck { limb, at, .. })
+            if limb == "a" && *t >= released && *t - released <= 0.5 && (at - regrip.1).norm() <= 0.01)
+    });
+    assert!(settled, "no touch at the foothold after the release");
+    let strikes = |r: &trilimb::run::RunResult| {
+        r.verdict
+            .criteria
+            .iter()
+            .find(|c| c.name == "cup_strikes")
+            .unwrap()
+            .passed
+    };
+    assert!(strikes(r), "{:?}", r.verdict.criteria);
+    assert!(r.verdict.passed(), "{:?}", r.verdict.criteria);
+    assert!(!strikes(&rs[1]), "with lift_off = 0 the touch is a strike");
+}

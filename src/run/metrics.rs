@@ -231,9 +231,44 @@ impl Meter {
                             }))
                 })
             };
+            // Also allowed: the cup settling back, within `lift_off` after it let go, onto
+            // the spot where it was held (its last grip in this run, or its start).
+            let left_here = || {
+                let Some(c) = limits else {
+                    return false;
+                };
+                let before = &events[..i];
+                let Some(r) = before.iter().rposition(|ev| {
+                    matches!(&ev.kind, EventKind::Sim(SimEvent::CupReleased { limb: l }) if l == limb)
+                }) else {
+                    return false;
+                };
+                if e.time - before[r].time > c.lift_off {
+                    return false;
+                }
+                let held = before[..r]
+                    .iter()
+                    .rev()
+                    .find_map(|ev| match &ev.kind {
+                        EventKind::Sim(SimEvent::CupAttached { limb: l, at: a, .. })
+                            if l == limb =>
+                        {
+                            Some(*a)
+                        }
+                        _ => None,
+                    })
+                    .or_else(|| {
+                        sim.cups()
+                            .iter()
+                            .position(|cup| &cup.limb == limb)
+                            .and_then(|li| self.start_anchor[li])
+                    });
+                held.is_some_and(|h| (h - at).norm() <= c.near)
+            };
             let allowed = match what {
                 crate::sim::Struck::Surface(s) => {
-                    limits.is_some_and(|c| *speed <= c.max_speed) && attaches_here(s)
+                    limits.is_some_and(|c| *speed <= c.max_speed)
+                        && (attaches_here(s) || left_here())
                 }
                 crate::sim::Struck::Obstacle(_) => false,
             };

@@ -59,10 +59,20 @@ pub struct CupStrikes {
     pub max_speed: f64,
     #[serde(default = "default_strike_near")]
     pub near: f64,
+    /// s: a cup that meets a surface within `near` of where it was held, at most this
+    /// long after it let go there (and no faster than `max_speed`), is leaving its
+    /// foothold, not striking (a cup released after a re-grip settles back onto the
+    /// spot it left, 16 ms later at 22-41 mm/s with no impulse).
+    #[serde(default = "default_lift_off")]
+    pub lift_off: f64,
 }
 
 fn default_strike_near() -> f64 {
     0.01
+}
+
+fn default_lift_off() -> f64 {
+    0.5
 }
 
 /// Where a cup must end up: attached to `surface` (`floor` or `wall`), its face within

@@ -427,6 +427,7 @@ impl Validator<'_> {
         if let Some(v) = c.cup_strikes {
             self.positive("criteria.cup_strikes.max_speed", v.max_speed)?;
             self.positive("criteria.cup_strikes.near", v.near)?;
+            self.within("criteria.cup_strikes.lift_off", v.lift_off, 0.0, 3600.0)?;
         }
         if let Some(v) = c.max_tracking_error_deg {
             self.positive("criteria.max_tracking_error_deg", v)?;

@@ -123,9 +123,11 @@ declare_params! {
         cup_clearance: f64 = 0.001, from 0.0, to 10.0;
         /// s the second grade may stay on without a clear hand-back before phase 3
         /// re-plans the goal (returns the cup to where it stood and runs the first grade
-        /// again with the obstacle known); at most `max_replans` times per move. Off by
-        /// default (0 re-plans): in the two-cup stance the returning cup lands tilted on
-        /// its sprung ankle and the stance cups peel (README, "Known problems").
+        /// again with the obstacle known); at most `max_replans` times per move (0: off).
+        /// Off by default: on the generalisation sweep it passes 143/200 against 137/200,
+        /// but on the main job the ball stays, the re-plan after 3 s finds no path 30 mm
+        /// clear of it and the move waits out its time, where the bend passes (README,
+        /// "Unseen scenarios", goal re-plan).
         replan_after: f64 = 3.0, from 0.0, to 3600.0;
         max_replans: usize = 0, from 0, to 100;
         /// m a perceived obstacle moves before the path ahead is checked against it again
