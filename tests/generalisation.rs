@@ -15,6 +15,20 @@ fn sweep() -> Scenario {
     .unwrap()
 }
 
+/// The sweep with `[task.two_grade] max_replans` set to `n`.
+fn sweep_with_max_replans(n: usize) -> Scenario {
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/sweeps/climb_generalisation.toml");
+    let key = format!("max_replans = {n}");
+    let text = std::fs::read_to_string(&path).unwrap().replacen(
+        "exec_speed = 0.1\n",
+        &format!("exec_speed = 0.1\n{key}\n"),
+        1,
+    );
+    assert!(text.contains(&key));
+    Scenario::parse(&path, text).unwrap()
+}
+
 #[test]
 fn wall_offset_moves_the_wall_and_what_sits_on_it() {
     let base = sweep();
@@ -325,8 +339,8 @@ fn the_bend_keeps_the_free_cup_off_the_floor() {
     let base = sweep();
     let m = trilimb::model::RobotModel::load(&base.model_path).unwrap();
     for seed in [5, 67] {
-        let sc = base.for_seed(seed);
-        let r = common::run_seeds(&m, &sc, &[seed]).remove(0);
+        // `run` draws the seed's `[randomize]` values itself, as the sweep does.
+        let r = common::run_seeds(&m, &base, &[seed]).remove(0);
         let floor = common::event_times(
             &r,
             |k| matches!(k, EventKind::Sim(SimEvent::CupStruck { what: Struck::Surface(s), .. }) if s != "wall"),
@@ -350,10 +364,13 @@ fn a_large_bend_is_taken_back_in_place_when_no_fade_ahead_is_clear() {
     use trilimb::plan::{ClimbPhase, PlanEvent};
     use trilimb::run::EventKind;
     use trilimb::sim::{SimEvent, Struck};
-    let base = sweep();
+    // The goal re-plan off, as when this failed: with it, this ball blocks the approach
+    // and the goal is re-planned instead.
+    let base = sweep_with_max_replans(0);
     let m = trilimb::model::RobotModel::load(&base.model_path).unwrap();
     let seed = 48;
-    let r = common::run_seeds(&m, &base.for_seed(seed), &[seed]).remove(0);
+    // `run` draws the seed's `[randomize]` values itself, as the sweep does.
+    let r = common::run_seeds(&m, &base, &[seed]).remove(0);
     let three = common::event_times(&r, |k| {
         matches!(
             k,
@@ -429,7 +446,7 @@ fn a_failed_run_ends_end_after_fail_after_the_failure() {
     let base = sweep();
     let m = trilimb::model::RobotModel::load(&base.model_path).unwrap();
     let seed = 15;
-    let mut whole = base.for_seed(seed);
+    let mut whole = base.clone();
     whole.end_after_fail = None;
     let mut early = whole.clone();
     early.end_after_fail = Some(2.0);
@@ -485,18 +502,10 @@ fn a_failed_run_ends_end_after_fail_after_the_failure() {
 fn a_cup_settling_back_onto_the_spot_it_left_is_not_a_strike() {
     use trilimb::run::EventKind;
     use trilimb::sim::SimEvent;
-    let path =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/sweeps/climb_generalisation.toml");
-    let text = std::fs::read_to_string(&path).unwrap().replacen(
-        "exec_speed = 0.1\n",
-        "exec_speed = 0.1\nmax_replans = 1\n",
-        1,
-    );
-    assert!(text.contains("max_replans = 1"));
-    let base = Scenario::parse(&path, text).unwrap();
+    let base = sweep_with_max_replans(1);
     let m = trilimb::model::RobotModel::load(&base.model_path).unwrap();
     let seed = 1;
-    let sc = base.for_seed(seed);
+    let sc = base.clone();
     let mut strict = sc.clone();
     strict.criteria.cup_strikes.as_mut().unwrap().lift_off = 0.0;
     let rs: Vec<_> = [&sc, &strict]

@@ -121,15 +121,18 @@ declare_params! {
         /// m the free cup keeps from the floor and the wall while the second grade bends the
         /// limb, and along the phase-3 spline until the bend has faded out.
         cup_clearance: f64 = 0.001, from 0.0, to 10.0;
-        /// s the second grade may stay on without a clear hand-back before phase 3
-        /// re-plans the goal (returns the cup to where it stood and runs the first grade
-        /// again with the obstacle known); at most `max_replans` times per move (0: off).
-        /// Off by default: on the generalisation sweep it passes 143/200 against 137/200,
-        /// but on the main job the ball stays, the re-plan after 3 s finds no path 30 mm
-        /// clear of it and the move waits out its time, where the bend passes (README,
-        /// "Unseen scenarios", goal re-plan).
+        /// Phase 3 re-plans the goal (the cup returns to where it stood and the first
+        /// grade runs again with the obstacle known) at most `max_replans` times per move
+        /// (0: never): at once when no approach knot is clear of the obstacle, and, with
+        /// `replan_when_stuck`, also after `replan_after` s of the second grade without a
+        /// clear hand-back. While the re-planned move has no valid path the robot waits
+        /// `replan_after` s and tries again. The timeout trigger is off by default: on the
+        /// main job the ball stays, the re-plan after 3 s finds no path 30 mm clear of it
+        /// and the move waits out its time, where the bend passes (README, "Unseen
+        /// scenarios", goal re-plan).
         replan_after: f64 = 3.0, from 0.0, to 3600.0;
-        max_replans: usize = 0, from 0, to 100;
+        max_replans: usize = 1, from 0, to 100;
+        replan_when_stuck: bool = false, from 0, to 1;
         /// m a perceived obstacle moves before the path ahead is checked against it again
         /// (also one the swing was already taken past).
         recheck_distance: f64 = 0.005, from 0.0, to 100.0;

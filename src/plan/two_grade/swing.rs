@@ -294,7 +294,7 @@ impl TwoGrade {
         }
         // Phase 3 re-plans the goal at once when the obstacle blocks it (no approach knot
         // is `GOAL_CLEARANCE` clear of where the obstacles will be), or when the second
-        // grade finds no clear way on within `replan_after`: the cup returns to where it
+        // grade finds no clear way on within `replan_after` (`replan_when_stuck`): the cup returns to where it
         // stood and the first grade runs again, the obstacle known.
         if self.replans < p.max_replans && self.grade2.ticks.is_multiple_of(5) {
             let knots = spline.knots();
@@ -317,7 +317,10 @@ impl TwoGrade {
                 }
             }
         }
-        if obs.time - self.grade2.since > p.replan_after && self.replans < p.max_replans {
+        if p.replan_when_stuck
+            && obs.time - self.grade2.since > p.replan_after
+            && self.replans < p.max_replans
+        {
             let why = format!(
                 "no clear hand-back in {} s, {:.1} mm from the obstacle",
                 p.replan_after,
