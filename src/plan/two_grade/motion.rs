@@ -11,6 +11,7 @@ use crate::kin::check::KnownObstacle;
 use crate::kin::convert::{pose_to_glam, vec_to_glam};
 use crate::model::RobotModel;
 use crate::plan::spline::CubicSpline;
+use crate::plan::step::Blend;
 use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 
 /// A move's motion, planned: the objective, the limb's spline and the knots' labels.
@@ -248,7 +249,7 @@ pub fn resume_spline(
     for i in 0..=n {
         let u = i as f64 / n as f64;
         let t = s + (end - s) * u;
-        let fade = 1.0 - (3.0 * u * u - 2.0 * u * u * u);
+        let fade = 1.0 - Blend::Cubic.at(u);
         let v: Vec<f64> = spline
             .at(t)
             .iter()
@@ -297,7 +298,7 @@ pub fn unbend_spline(
         let from = bend;
         for i in 1..=n {
             let u = i as f64 / n as f64;
-            let fade = 1.0 - (3.0 * u * u - 2.0 * u * u * u);
+            let fade = 1.0 - Blend::Cubic.at(u);
             for &j in group.iter() {
                 bend[j] = from[j] * fade;
             }
