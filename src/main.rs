@@ -2,7 +2,7 @@
 //! to an exit code (0 pass, 1 fail, 2 bad input, 3 an output could not be written).
 
 use clap::builder::PossibleValuesParser;
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use trilimb::cli::parse;
@@ -191,6 +191,21 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// Print a generated page of the book's Reference (docs/reference/) on stdout.
+    #[command(hide = true)]
+    Docs {
+        /// Which page.
+        page: DocsPage,
+    },
+}
+
+/// The generated pages of `docs/reference/` (`trilimb docs PAGE`).
+#[derive(Clone, Copy, ValueEnum)]
+enum DocsPage {
+    /// docs/reference/cli.md: every command and option, from this parser.
+    Cli,
+    /// docs/reference/planner-parameters.md: the planners' parameter tables.
+    PlannerParameters,
 }
 
 fn main() -> ExitCode {
@@ -270,6 +285,15 @@ fn main() -> ExitCode {
         Cmd::Report { input, out } => trilimb::cli::report::report(&input, out.as_deref()),
         Cmd::Merge { results, json } => trilimb::cli::merge(&results, json),
         Cmd::Inspect { log, json } => trilimb::cli::inspect(&log, json),
+        Cmd::Docs { page } => {
+            let text = match page {
+                DocsPage::Cli => trilimb::cli::reference::cli(&Cli::command()),
+                DocsPage::PlannerParameters => trilimb::cli::reference::planner_parameters(),
+            };
+            let mut out = trilimb::cli::Out::default();
+            out.print(&text);
+            out.finish(trilimb::cli::EXIT_PASS)
+        }
         Cmd::Model { model, fk } => trilimb::cli::model(&model, fk.as_deref()),
         Cmd::Compare {
             scenario,

@@ -8,6 +8,7 @@
 
 mod batch;
 mod model;
+pub mod reference;
 pub mod report;
 mod run;
 
