@@ -197,6 +197,14 @@ enum Cmd {
         /// Which page.
         page: DocsPage,
     },
+    /// Check a command line against this parser without running it (the book's test of
+    /// commands marked long-running): exit 0 if it parses, 2 with clap's error if not.
+    #[command(hide = true)]
+    ParseArgs {
+        /// The command line after `trilimb`.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
 }
 
 /// The generated pages of `docs/reference/` (`trilimb docs PAGE`).
@@ -206,6 +214,8 @@ enum DocsPage {
     Cli,
     /// docs/reference/planner-parameters.md: the planners' parameter tables.
     PlannerParameters,
+    /// docs/reference/channels.md: every log channel with its schema.
+    Channels,
 }
 
 fn main() -> ExitCode {
@@ -289,10 +299,21 @@ fn main() -> ExitCode {
             let text = match page {
                 DocsPage::Cli => trilimb::cli::reference::cli(&Cli::command()),
                 DocsPage::PlannerParameters => trilimb::cli::reference::planner_parameters(),
+                DocsPage::Channels => trilimb::cli::channels::page(),
             };
             let mut out = trilimb::cli::Out::default();
             out.print(&text);
             out.finish(trilimb::cli::EXIT_PASS)
+        }
+        Cmd::ParseArgs { args } => {
+            match Cli::try_parse_from(std::iter::once("trilimb".to_string()).chain(args)) {
+                Ok(_) => trilimb::cli::EXIT_PASS,
+                Err(e) if !e.use_stderr() => trilimb::cli::EXIT_PASS,
+                Err(e) => {
+                    let _ = e.print();
+                    trilimb::cli::EXIT_BAD_INPUT
+                }
+            }
         }
         Cmd::Model { model, fk } => trilimb::cli::model(&model, fk.as_deref()),
         Cmd::Compare {

@@ -7,6 +7,7 @@
 //! standard output (`trilimb inspect LOG --json | head -1`) ends the output quietly.
 
 mod batch;
+pub mod channels;
 mod model;
 pub mod reference;
 pub mod report;
