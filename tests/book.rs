@@ -248,37 +248,25 @@ fn documented() -> BTreeSet<String> {
 }
 
 fn bundled_scenarios() -> Vec<std::path::PathBuf> {
-    let mut out = vec![];
-    for dir in ["worlds", "worlds/sweeps"] {
-        for e in std::fs::read_dir(root().join(dir)).unwrap() {
-            let p = e.unwrap().path();
-            if p.extension().is_some_and(|x| x == "toml") {
-                out.push(p);
-            }
-        }
-    }
-    out.sort();
-    out
+    let mut v = common::files_with("worlds", "toml");
+    v.extend(common::files_with("worlds/sweeps", "toml"));
+    v
 }
 
 /// Every key path of a TOML value, an array of tables as `key[]`.
 fn key_paths(v: &toml::Value, prefix: &str, out: &mut BTreeSet<String>) {
-    match v {
-        toml::Value::Table(t) => {
-            for (k, x) in t {
-                let p = join(prefix, k);
-                out.insert(p.clone());
-                match x {
-                    toml::Value::Array(a) if a.iter().all(|e| e.is_table()) => {
-                        for e in a {
-                            key_paths(e, &format!("{p}[]"), out);
-                        }
-                    }
-                    _ => key_paths(x, &p, out),
+    let Some(t) = v.as_table() else { return };
+    for (k, x) in t {
+        let p = join(prefix, k);
+        out.insert(p.clone());
+        match x {
+            toml::Value::Array(a) if a.iter().all(|e| e.is_table()) => {
+                for e in a {
+                    key_paths(e, &format!("{p}[]"), out);
                 }
             }
+            _ => key_paths(x, &p, out),
         }
-        _ => {}
     }
 }
 
@@ -381,14 +369,16 @@ fn parse(base: &Path, doc: &toml::Value) -> Result<Scenario, String> {
 /// the base would have refused an unknown key: the probe can fail).
 #[test]
 fn every_documented_key_is_accepted_by_the_parser() {
-    let mut probes: Vec<(
+    /// (base file, table path, step kind, element, key, `key = value` pairs to set)
+    type Probe = (
         String,
         String,
         Option<String>,
         Option<String>,
         String,
         Vec<String>,
-    )> = vec![];
+    );
+    let mut probes: Vec<Probe> = vec![];
     for s in scenario_sections() {
         for r in &s.rows {
             probes.push((

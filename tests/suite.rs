@@ -41,16 +41,7 @@ fn the_bundled_suite_passes_with_one_test_case_per_scenario() {
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert_eq!(o.status.code(), Some(0), "{stdout}");
-    let n = std::fs::read_dir(root().join("worlds"))
-        .unwrap()
-        .filter(|e| {
-            e.as_ref()
-                .unwrap()
-                .path()
-                .extension()
-                .is_some_and(|x| x == "toml")
-        })
-        .count();
+    let n = common::files_with("worlds", "toml").len();
     assert!(
         stdout.contains(&format!("{n} of {n} scenarios passed")),
         "{stdout}"

@@ -13,6 +13,17 @@ pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// The files of the repository folder `dir` whose name ends in `.ext`, sorted.
+pub fn files_with(dir: &str, ext: &str) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(root().join(dir))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == ext))
+        .collect();
+    v.sort();
+    v
+}
+
 /// A fresh temporary folder for one test (`group` and `name` keep tests apart).
 pub fn tmp(group: &str, name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("trilimb-{group}-{}-{name}", std::process::id()));
