@@ -132,6 +132,9 @@ struct Row {
     example: String,
     /// `key = value` pairs the example needs beside it.
     with: Vec<String>,
+    /// The type and bounds cells.
+    ty: String,
+    bounds: String,
 }
 
 /// The text between the first pair of backticks of `cell`.
@@ -195,6 +198,8 @@ fn scenario_sections() -> Vec<Section> {
                     .and_then(ticked),
                 example: ticked(example_cell).unwrap_or_else(|| panic!("no example: {line}")),
                 with,
+                ty: cells[1].trim().to_string(),
+                bounds: cells[4].trim().to_string(),
             });
         }
     }
@@ -202,7 +207,8 @@ fn scenario_sections() -> Vec<Section> {
 }
 
 /// The planner tables of the generated `planner-parameters.md`: (table path, key, default).
-fn planner_rows() -> Vec<(String, String, String)> {
+/// (table, key, default, type, bounds) of every row.
+fn planner_rows() -> Vec<(String, String, String, String, String)> {
     let text = trilimb::cli::reference::planner_parameters();
     let mut table = String::new();
     let mut out = vec![];
@@ -218,6 +224,8 @@ fn planner_rows() -> Vec<(String, String, String)> {
                 table.clone(),
                 ticked(cells[0]).unwrap(),
                 cells[2].trim().to_string(),
+                cells[1].trim().to_string(),
+                cells[3].trim().to_string(),
             ));
         }
     }
@@ -243,7 +251,7 @@ fn documented() -> BTreeSet<String> {
                 .collect::<Vec<_>>()
         })
         .collect();
-    d.extend(planner_rows().into_iter().map(|(t, k, _)| join(&t, &k)));
+    d.extend(planner_rows().into_iter().map(|(t, k, ..)| join(&t, &k)));
     d
 }
 
@@ -394,7 +402,7 @@ fn every_documented_key_is_accepted_by_the_parser() {
             ));
         }
     }
-    for (table, key, default) in planner_rows() {
+    for (table, key, default, ..) in planner_rows() {
         let base = if table == "task.two_grade" {
             "worlds/climb_wall.toml"
         } else {
@@ -616,4 +624,111 @@ fn the_results_index_lists_every_results_page() {
             );
         }
     }
+}
+
+/// The bounds `A to B` of a bounds cell, when it is just that (each number may be followed
+/// by a parenthesis naming its constant).
+fn simple_bounds(cell: &str) -> Option<(f64, f64)> {
+    let strip = |x: &str| x.split(" (").next().unwrap().trim().to_string();
+    let (a, b) = cell.split_once(" to ")?;
+    let (a, b) = (strip(a), strip(b));
+    if b.contains([',', ';']) || cell.contains(';') {
+        return None;
+    }
+    Some((a.parse().ok()?, b.parse().ok()?))
+}
+
+/// A number written as TOML of the type the row says (a range `[v, v]` for "2 floats").
+fn toml_number(v: f64, ty: &str) -> String {
+    match ty {
+        "integer" => format!("{}", v as i64),
+        "2 floats" => format!("[{v:?}, {v:?}]"),
+        _ => format!("{v:?}"),
+    }
+}
+
+/// Every bound stated as `A to B` is the one the code checks: each end is accepted in the
+/// section's bundled file, and a value just past it is refused, naming the key.
+#[test]
+fn every_simple_documented_bound_is_the_code_s_bound() {
+    // (base, path, kind, element, key, type, bounds, companions)
+    type Bound = (
+        String,
+        String,
+        Option<String>,
+        Option<String>,
+        String,
+        String,
+        (f64, f64),
+        Vec<String>,
+    );
+    let mut rows: Vec<Bound> = vec![];
+    for s in scenario_sections() {
+        for r in &s.rows {
+            if let Some(b) = simple_bounds(&r.bounds) {
+                rows.push((
+                    s.base.clone(),
+                    s.path.clone(),
+                    s.kind.clone(),
+                    s.element.clone(),
+                    r.key.clone(),
+                    r.ty.clone(),
+                    b,
+                    r.with.clone(),
+                ));
+            }
+        }
+    }
+    for (table, key, _, ty, bounds) in planner_rows() {
+        if let Some(b) = simple_bounds(&bounds) {
+            let base = if table == "task.two_grade" {
+                "worlds/climb_wall.toml"
+            } else {
+                "worlds/reach_static.toml"
+            };
+            rows.push((base.into(), table, None, None, key, ty, b, vec![]));
+        }
+    }
+    assert!(rows.len() >= 100, "{} rows with simple bounds", rows.len());
+    let mut wrong = vec![];
+    for (base, path, kind, element, key, ty, (lo, hi), with) in &rows {
+        let base_path = root().join(base);
+        let original: toml::Value =
+            toml::from_str(&std::fs::read_to_string(&base_path).unwrap()).unwrap();
+        let with_value = |v: f64| {
+            let mut doc = original.clone();
+            let t = table_at(&mut doc, path, kind.as_deref(), element.as_deref(), false);
+            for w in with {
+                let (k, x) = w.split_once(" = ").unwrap();
+                t.insert(k.into(), value(x));
+            }
+            t.insert(key.clone(), value(&toml_number(v, ty)));
+            parse(&base_path, &doc)
+        };
+        let step = |b: f64| {
+            if ty == "integer" {
+                1.0
+            } else {
+                (b.abs() * 1e-6).max(1e-12)
+            }
+        };
+        let name = join(path, key);
+        for (at, past) in [(*lo, lo - step(*lo)), (*hi, hi + step(*hi))] {
+            if let Err(e) = with_value(at) {
+                wrong.push(format!(
+                    "{name} = {at} (a documented bound) is refused: {e}"
+                ));
+            }
+            match with_value(past) {
+                Ok(_) => wrong.push(format!(
+                    "{name} = {past} (past a documented bound) is accepted"
+                )),
+                Err(e) if !e.contains(key.as_str()) => wrong.push(format!(
+                    "{name} = {past} is refused without naming the key: {e}"
+                )),
+                Err(_) => {}
+            }
+        }
+    }
+    assert!(wrong.is_empty(), "{wrong:#?}");
 }
