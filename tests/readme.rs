@@ -175,8 +175,27 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
-/// Runs (or checks) every command of one page; returns what went wrong.
-fn check_page(page: &Path) -> Vec<String> {
+/// Runs `line` with `sh` in `dir` with `path` as the PATH.
+fn sh(dir: &Path, path: &str, line: &str) -> std::process::Output {
+    Command::new("sh")
+        .arg("-c")
+        .arg(line)
+        .current_dir(dir)
+        .env("PATH", path)
+        .output()
+        .unwrap()
+}
+
+/// The command of a run's `  next: COMMAND   or open it in Foxglove` line.
+fn hint(stdout: &[u8]) -> Option<String> {
+    let text = String::from_utf8_lossy(stdout);
+    let line = text.lines().find_map(|l| l.trim().strip_prefix("next: "))?;
+    Some(line.split("   or ").next()?.trim().to_string())
+}
+
+/// Runs (or checks) every command of one page, counting the `next:` hints it ran; returns
+/// what went wrong.
+fn check_page(page: &Path, hints: &mut usize) -> Vec<String> {
     let name = page.file_stem().unwrap().to_string_lossy().to_string();
     let shown = commands(page);
     if shown.is_empty() {
@@ -230,13 +249,19 @@ fn check_page(page: &Path) -> Vec<String> {
             .split_once("exits ")
             .and_then(|(_, n)| n.split(|c: char| !c.is_ascii_digit()).next()?.parse().ok())
             .unwrap_or(0);
-        let out = Command::new("sh")
-            .arg("-c")
-            .arg(&line)
-            .current_dir(&dir)
-            .env("PATH", &path)
-            .output()
-            .unwrap();
+        let out = sh(&dir, &path, &line);
+        // A run's `next:` hint is a command too: it must run as printed.
+        if let Some(next) = hint(&out.stdout) {
+            *hints += 1;
+            let o = sh(&dir, &path, &next);
+            if !o.status.success() {
+                wrong.push(format!(
+                    "{}: the hint `{next}` of `{}` fails",
+                    page.display(),
+                    s.line
+                ));
+            }
+        }
         let got = out.status.code().unwrap_or(-1);
         if got != want {
             let tail = |b: &[u8]| {
@@ -271,16 +296,30 @@ fn every_command_in_the_readme_and_the_guide_runs() {
     assert!(r
         .iter()
         .any(|s| s.line == "cargo install --path ." && s.comment.contains("long-running")));
-    let wrong: Vec<String> = std::thread::scope(|sc| {
+    let (wrong, hints) = std::thread::scope(|sc| {
         let (a, b) = pages.split_at(pages.len() / 2);
         let h: Vec<_> = [a, b]
             .into_iter()
             .map(|half| {
-                sc.spawn(move || half.iter().flat_map(|p| check_page(p)).collect::<Vec<_>>())
+                sc.spawn(move || {
+                    let mut hints = 0;
+                    let w: Vec<String> = half
+                        .iter()
+                        .flat_map(|p| check_page(p, &mut hints))
+                        .collect();
+                    (w, hints)
+                })
             })
             .collect();
-        h.into_iter().flat_map(|h| h.join().unwrap()).collect()
+        h.into_iter()
+            .map(|h| h.join().unwrap())
+            .fold((vec![], 0), |(mut w, n), (x, m)| {
+                w.extend(x);
+                (w, n + m)
+            })
     });
+    // Every recorded run prints one; the README's first run is one of them.
+    assert!(hints >= 3, "{hints} next: hints ran");
     assert!(wrong.is_empty(), "{wrong:#?}");
 }
 

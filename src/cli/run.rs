@@ -165,7 +165,8 @@ pub fn run(args: &RunArgs) -> u8 {
     if let Some(Ok(path)) = &log {
         out.line(&format!("  log: {}", path.display()));
         out.line(&format!(
-            "  next: trilimb inspect {}   or open it in Foxglove (File > Open local file; layout foxglove/trilimb.layout.json)",
+            "  next: {} inspect {}   or open it in Foxglove (File > Open local file; layout foxglove/trilimb.layout.json)",
+            invoked_as(),
             path.display()
         ));
     }
@@ -175,6 +176,15 @@ pub fn run(args: &RunArgs) -> u8 {
         EXIT_FAIL
     };
     out.finish(code)
+}
+
+/// The program as the user ran it (`target/release/trilimb` after `cargo run`, `trilimb`
+/// from the PATH), so that the printed `next:` command runs as shown.
+fn invoked_as() -> String {
+    std::env::args()
+        .next()
+        .filter(|a| a.contains('/'))
+        .unwrap_or_else(|| "trilimb".into())
 }
 
 /// `trilimb inspect`: 0 when the file reads, 2 when it is not a readable MCAP file or a
