@@ -154,8 +154,8 @@ fn every_key_a_bundled_scenario_uses_is_in_the_reference() {
     assert!(missing.is_empty(), "not in docs/reference: {missing:#?}");
 }
 
-/// The Results index (`docs/results/README.md`) links every dated page of the folder, and
-/// every page it links exists.
+/// The Results index (`docs/results/README.md`) links every dated page of the folder (that
+/// every link resolves is `every_link_in_the_book_resolves`).
 #[test]
 fn the_results_index_lists_every_results_page() {
     let dir = root().join("docs/results");
@@ -176,15 +176,56 @@ fn the_results_index_lists_every_results_page() {
         unlisted.is_empty(),
         "not in docs/results/README.md: {unlisted:?}"
     );
-    for (i, _) in index.match_indices("](") {
-        let target = &index[i + 2..];
-        let target = &target[..target.find(')').unwrap()];
-        if !target.contains("://") && !target.starts_with('#') {
-            let file = target.split('#').next().unwrap();
-            assert!(
-                dir.join(file).exists(),
-                "the index links {target}, which does not exist"
-            );
+}
+
+/// Every Markdown file of the book, the README and the changelog.
+fn book_pages() -> Vec<std::path::PathBuf> {
+    let mut pages = vec![root().join("README.md"), root().join("CHANGELOG.md")];
+    let mut stack = vec![root().join("docs")];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x == "md") {
+                pages.push(p);
+            }
         }
     }
+    pages.sort();
+    pages
+}
+
+/// Every relative link and image of the book points at a file that exists (outside code
+/// blocks; anchors are not checked).
+#[test]
+fn every_link_in_the_book_resolves() {
+    let mut broken = vec![];
+    let pages = book_pages();
+    assert!(pages.len() >= 30, "{} pages", pages.len());
+    for page in &pages {
+        let text = std::fs::read_to_string(page).unwrap();
+        let mut fenced = false;
+        for line in text.lines() {
+            if line.trim_start().starts_with("```") {
+                fenced = !fenced;
+            }
+            if fenced {
+                continue;
+            }
+            for (i, _) in line.match_indices("](") {
+                let rest = &line[i + 2..];
+                let Some(end) = rest.find(')') else { continue };
+                let target = rest[..end].split('#').next().unwrap();
+                if target.is_empty() || target.contains("://") || target.starts_with("mailto:") {
+                    continue;
+                }
+                let file = page.parent().unwrap().join(target);
+                if !file.exists() {
+                    broken.push(format!("{}: {target}", page.display()));
+                }
+            }
+        }
+    }
+    assert!(broken.is_empty(), "broken links: {broken:#?}");
 }

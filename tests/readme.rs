@@ -35,18 +35,8 @@ fn the_readme_is_a_short_page_without_issue_numbers() {
         numbered.is_empty(),
         "issue numbers in the README: {numbered:?}"
     );
-    // It links the book, and every relative link it has exists.
+    // It links the book (every link resolves: tests/book.rs).
     assert!(text.contains("](docs/README.md)"));
-    for (i, _) in text.match_indices("](") {
-        let t = &text[i + 2..];
-        let t = &t[..t.find(')').unwrap()];
-        if !t.contains("://") && !t.starts_with('#') {
-            assert!(
-                root().join(t).exists(),
-                "the README links {t}, which does not exist"
-            );
-        }
-    }
 }
 
 /// The files whose `sh` blocks hold commands.
