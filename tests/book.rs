@@ -178,30 +178,12 @@ fn the_results_index_lists_every_results_page() {
     );
 }
 
-/// Every Markdown file of the book, the README and the changelog.
-fn book_pages() -> Vec<std::path::PathBuf> {
-    let mut pages = vec![root().join("README.md"), root().join("CHANGELOG.md")];
-    let mut stack = vec![root().join("docs")];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else if p.extension().is_some_and(|x| x == "md") {
-                pages.push(p);
-            }
-        }
-    }
-    pages.sort();
-    pages
-}
-
 /// Every relative link and image of the book points at a file that exists (outside code
 /// blocks; anchors are not checked).
 #[test]
 fn every_link_in_the_book_resolves() {
     let mut broken = vec![];
-    let pages = book_pages();
+    let pages = common::book_pages();
     assert!(pages.len() >= 30, "{} pages", pages.len());
     for page in &pages {
         let text = std::fs::read_to_string(page).unwrap();

@@ -333,18 +333,8 @@ fn count(name: &str) -> Option<usize> {
 /// marked `<!--n:NAME-->` before the number; every kind of count is marked somewhere.
 #[test]
 fn the_counts_the_readme_and_the_book_state_are_true() {
-    let mut pages = vec![root().join("README.md")];
-    let mut stack = vec![root().join("docs")];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else if p.extension().is_some_and(|x| x == "md") {
-                pages.push(p);
-            }
-        }
-    }
+    // The README, the changelog and every page of the book.
+    let pages = common::book_pages();
     let mut seen = std::collections::BTreeSet::new();
     let mut wrong = vec![];
     for p in &pages {

@@ -24,6 +24,24 @@ pub fn files_with(dir: &str, ext: &str) -> Vec<PathBuf> {
     v
 }
 
+/// Every Markdown file of the book, the README and the changelog.
+pub fn book_pages() -> Vec<PathBuf> {
+    let mut pages = vec![root().join("README.md"), root().join("CHANGELOG.md")];
+    let mut stack = vec![root().join("docs")];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x == "md") {
+                pages.push(p);
+            }
+        }
+    }
+    pages.sort();
+    pages
+}
+
 /// A fresh temporary folder for one test (`group` and `name` keep tests apart).
 pub fn tmp(group: &str, name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("trilimb-{group}-{}-{name}", std::process::id()));
