@@ -7,7 +7,8 @@
 //! copy of the repository's scenarios with `trilimb` on the PATH (`cargo run --release --`
 //! stands for `trilimb`). A trailing comment `# exits N` says the exit code it must have
 //! (else 0); `# long-running` says it is not run: a `trilimb` command's arguments must then
-//! parse (`trilimb parse-args`), and the repository files it names must exist.
+//! parse (`trilimb parse-args`), and the repository files it names must exist. A `cargo`
+//! command (but `cargo run --release --`) must be marked: a test cannot run cargo.
 
 mod common;
 
@@ -159,8 +160,14 @@ fn scratch(name: &str) -> PathBuf {
         assert!(st.success());
     };
     copy(&root().join("worlds"), &d.join("worlds"));
-    for l in ["models", "foxglove", "docs", "deploy"] {
-        std::os::unix::fs::symlink(root().join(l), d.join(l)).unwrap();
+    // Everything else is linked, read-only in use: the commands write logs/ and reports/
+    // (and their own files) into the scratch folder.
+    for e in std::fs::read_dir(root()).unwrap() {
+        let name = e.unwrap().file_name();
+        let n = name.to_string_lossy();
+        if !["worlds", "logs", "reports", ".git"].contains(&n.as_ref()) {
+            std::os::unix::fs::symlink(root().join(&name), d.join(&name)).unwrap();
+        }
     }
     d
 }
@@ -202,6 +209,16 @@ fn check_page(page: &Path, hints: &mut usize) -> Vec<String> {
     for s in &shown {
         let line = as_trilimb(&s.line);
         let w = words(&line);
+        // A cargo command other than `cargo run --release --` is not run: it would wait
+        // for the build folder that the running `cargo test` holds.
+        if !s.comment.contains("long-running") && w.first().is_some_and(|x| x == "cargo") {
+            wrong.push(format!(
+                "{}: `{}` is a cargo command: mark it `# long-running`",
+                page.display(),
+                s.line
+            ));
+            continue;
+        }
         if s.comment.contains("long-running") {
             if w.first().is_some_and(|x| x == "trilimb") {
                 let out = Command::new(bin())
