@@ -165,10 +165,13 @@ fn scratch(name: &str) -> PathBuf {
     for e in std::fs::read_dir(root()).unwrap() {
         let name = e.unwrap().file_name();
         let n = name.to_string_lossy();
-        if !["worlds", "logs", "reports", ".git"].contains(&n.as_ref()) {
+        if !["worlds", "logs", "reports", ".git", "target"].contains(&n.as_ref()) {
             std::os::unix::fs::symlink(root().join(&name), d.join(&name)).unwrap();
         }
     }
+    // `target/` is the build folder this test runs from (CARGO_TARGET_DIR may move it).
+    let target = Path::new(bin()).parent().unwrap().parent().unwrap();
+    std::os::unix::fs::symlink(target, d.join("target")).unwrap();
     d
 }
 
