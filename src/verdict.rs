@@ -14,6 +14,9 @@ pub enum Status {
     Timeout,
     /// The planner found the task infeasible before the robot moved.
     Infeasible,
+    /// The planner broke: it crashed, exited early, or answered what cannot be carried
+    /// out (an external planner's malformed or out-of-range message).
+    PlannerFailed,
 }
 
 impl Status {
@@ -26,6 +29,7 @@ impl Status {
             Status::Interrupted => "interrupted",
             Status::Timeout => "timeout",
             Status::Infeasible => "infeasible",
+            Status::PlannerFailed => "planner_failed",
         }
     }
 
@@ -37,6 +41,7 @@ impl Status {
             Status::Interrupted => "INTERRUPTED",
             Status::Timeout => "FAIL (timeout)",
             Status::Infeasible => "FAIL (infeasible)",
+            Status::PlannerFailed => "FAIL (planner_failed)",
         }
     }
 }

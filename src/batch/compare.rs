@@ -132,14 +132,31 @@ pub const VARIANTS: [Variant; 14] = [
     },
 ];
 
-/// The names of [`VARIANTS`], for the command line.
+/// The names of [`VARIANTS`], `external` (the scenario's `[task.external]`) and the
+/// registered planners, for the command line.
 pub fn variant_names() -> Vec<&'static str> {
-    VARIANTS.iter().map(|v| v.name).collect()
+    let others = crate::plan::registry::names()
+        .into_iter()
+        .filter(|n| !crate::scenario::PLANNERS.contains(n));
+    VARIANTS.iter().map(|v| v.name).chain(others).collect()
 }
 
 /// The variant of a name.
 pub fn variant(name: &str) -> Option<Variant> {
-    VARIANTS.iter().copied().find(|v| v.name == name)
+    VARIANTS
+        .iter()
+        .copied()
+        .find(|v| v.name == name)
+        .or_else(|| {
+            let kind = PlannerKind::from_name(name)
+                .filter(|k| matches!(k, PlannerKind::External | PlannerKind::Registered(_)))?;
+            Some(Variant {
+                name: kind.name(),
+                kind,
+                edit: None,
+                doc: "a planner from outside: external, or one the binary registered",
+            })
+        })
 }
 
 impl Variant {

@@ -167,6 +167,11 @@ impl RunObserver for LogSink {
             r.event(event);
         }
     }
+    fn attach(&mut self, attachment: &crate::plan::Attachment) {
+        if let Some(r) = self.recorder.as_mut() {
+            r.attach(attachment);
+        }
+    }
     fn finish(&mut self, verdict: &Verdict, metrics: &Metrics, time: f64) {
         if let Some(r) = self.recorder.as_mut() {
             r.finish(verdict, metrics, time);

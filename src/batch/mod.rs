@@ -45,14 +45,16 @@ pub fn override_planner(sc: &mut Scenario, p: &str) -> std::result::Result<(), B
         }
         "two_grade" => sc.task.climb.is_some() && sc.task.compliance.is_some(),
         "script" => !sc.task.step.is_empty(),
-        _ => false,
+        "external" => sc.task.external.is_some(),
+        // A registered planner's factory decides what it takes.
+        other => crate::plan::registry::find(other).is_some(),
     };
     if !ok {
         return Err(BadInput::new(
             &sc.path,
             "--planner",
             format!(
-                "{p} cannot do this scenario's task (script needs [[task.step]], progressive_ga, vsga and rrt_connect [task.reach] or [task.climb], two_grade [task.climb] and [task.compliance])"
+                "{p} cannot do this scenario's task (script needs [[task.step]], progressive_ga, vsga and rrt_connect [task.reach] or [task.climb], two_grade [task.climb] and [task.compliance], external [task.external])"
             ),
         ));
     }

@@ -6,11 +6,13 @@
 //! report, standard output): the run stops when its log cannot be written. A closed
 //! standard output (`trilimb inspect LOG --json | head -1`) ends the output quietly.
 
+mod app;
 mod batch;
 mod model;
 pub mod report;
 mod run;
 
+pub use app::main_with;
 pub use batch::{compare, merge, suite, sweep, SuiteArgs, SweepArgs};
 pub use model::model;
 pub use run::{inspect, run, RunArgs};

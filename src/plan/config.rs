@@ -57,7 +57,7 @@ impl PlannerConfig {
                 format!(
                     "unknown planner '{}' (available: {})",
                     sc.task.planner,
-                    PlannerKind::ALL.map(|k| k.name()).join(", ")
+                    super::registry::names().join(", ")
                 ),
             )
         })?;

@@ -3,6 +3,11 @@
 //! [`Planner::solve`] and plan their [`step::Step`]s under a [`Termination`], and typed
 //! [`PlanEvent`]s and [`Telemetry`] for the log. Planners see the model and what
 //! perception reported, never the physics; [`crate::exec`] carries their steps out.
+//!
+//! A planner written outside trilimb implements [`Planner`] and is named in a
+//! [`registry::Registry`] that a binary hands to `trilimb::cli::main_with` (the Guide's
+//! "Write a planner"); one in another process speaks the protocol of
+//! `crate::run::external`.
 
 pub mod climb_replan;
 pub mod compliance;
@@ -12,6 +17,7 @@ pub mod ga;
 pub mod param;
 pub mod progressive_ga;
 pub mod reach;
+pub mod registry;
 pub mod rrt_connect;
 pub mod script;
 pub mod spline;
@@ -69,9 +75,8 @@ pub struct Observation<'a> {
 }
 
 /// The planners there are. Parsed once from the scenario (`task.planner`) or the command
-/// line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
+/// line: a built-in one, an external process, or one a binary registered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum PlannerKind {
     /// The scenario's `[[task.step]]` list, in order.
     Script,
@@ -83,9 +88,15 @@ pub enum PlannerKind {
     RrtConnect,
     /// Method B: the two-grade search with virtual compliance.
     TwoGrade,
+    /// A planner in another process, any language (`[task.external]`, the protocol of
+    /// `crate::run::external`).
+    External,
+    /// A planner a binary registered under this name ([`registry::Registry`]).
+    Registered(&'static str),
 }
 
 impl PlannerKind {
+    /// The built-in planners.
     pub const ALL: [PlannerKind; 5] = [
         PlannerKind::Script,
         PlannerKind::ProgressiveGa,
@@ -102,18 +113,31 @@ impl PlannerKind {
             PlannerKind::Vsga => "vsga",
             PlannerKind::RrtConnect => "rrt_connect",
             PlannerKind::TwoGrade => "two_grade",
+            PlannerKind::External => "external",
+            PlannerKind::Registered(name) => name,
         }
     }
 
-    /// The planner of a name, if there is one.
+    /// The planner of a name, if there is one: a built-in one, `external`, or one in the
+    /// installed registry ([`registry::install`]).
     pub fn from_name(name: &str) -> Option<PlannerKind> {
-        PlannerKind::ALL.into_iter().find(|k| k.name() == name)
+        PlannerKind::ALL
+            .into_iter()
+            .chain([PlannerKind::External])
+            .find(|k| k.name() == name)
+            .or_else(|| registry::find(name).map(|e| PlannerKind::Registered(e.name())))
     }
 }
 
 impl std::fmt::Display for PlannerKind {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
+    }
+}
+
+impl serde::Serialize for PlannerKind {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
     }
 }
 
@@ -286,22 +310,80 @@ pub struct Problem<'a> {
     pub targets: &'a [f64],
 }
 
-/// A planner: `solve` checks the task (and re-checks it when perception changes);
-/// `next` plans the steps the executor carries out next; `swing` may correct a swing in
-/// progress every control tick. Every planner implements it, and the runner knows only
-/// this trait.
+/// A planner that broke rather than gave up: the run stops at once with the verdict of
+/// its kind (`planner_failed`, `timeout`), the reason in words.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fault {
+    pub kind: FaultKind,
+    /// What went wrong, naming the message, the field or the exit status.
+    pub detail: String,
+}
+
+/// How a planner broke.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FaultKind {
+    /// It crashed, exited early, or answered what cannot be carried out (malformed or
+    /// out-of-range): the verdict `planner_failed`.
+    Failed,
+    /// It took longer than its budget to answer: the verdict `timeout`.
+    Timeout,
+}
+
+/// A file a planner hands the run's log when the run ends (e.g. an external planner's
+/// standard error), kept as an MCAP attachment.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Attachment {
+    pub name: String,
+    /// e.g. `text/plain`
+    pub media_type: String,
+    pub data: Vec<u8>,
+}
+
+/// A planner: the one seam between the bench and whatever decides the robot's motion.
+/// The runner knows only this trait; every built-in planner implements it, and so can a
+/// user's (register it in a [`registry::Registry`]).
+///
+/// **What it sees.** Each call gets a [`Problem`]: the [`RobotModel`] (links, joints,
+/// limits, leg geometry), the shared validity and clearance [`Checker`], the
+/// [`Environment`] built from what perception reported (obstacles one latency late, with
+/// their perceived velocities), the measured [`Observation`] of this control tick (time,
+/// base pose, joint angles, cups) and what the executor commands now (`plan_base`,
+/// `targets`). It never sees the physics. Its task (a reach, a climb, a script) is its
+/// own, given when it was made ([`registry::PlannerContext`]).
+///
+/// **What it returns.** [`Next::Steps`]: [`step::Step`]s (shift the body, release a cup,
+/// wait, swing a free limb along a joint or ankle path, attach a cup) that
+/// [`crate::exec`] carries out with simulated motors, asking again when they are done;
+/// [`Next::Done`] or [`Next::Failed`]. During its own swings, [`Planner::swing`] may
+/// slow, bend or re-plan the limb every control tick ([`SwingControl`]).
+///
+/// **Its budget.** Every call gets a [`Termination`] (the scenario's `task.plan_budget`
+/// of wall time, and the run's stop flag): a search polls
+/// [`Termination::should_stop`] and returns its best so far. Simulated time does not
+/// advance while a planner thinks (the run is in lockstep with it), so a deterministic
+/// planner gives the same run bit for bit.
+///
+/// **When it is called.** `solve` at the first control tick and whenever the set of
+/// perceived obstacles changes (or one moves `perception.replan_distance`); `next` when
+/// the executor has run out of steps; `swing` every control tick of a swing it handed
+/// out; `finish` once, when the run ends.
 pub trait Planner {
+    /// Which planner this is (its name in logs and reports).
     fn kind(&self) -> PlannerKind;
     /// The planner's parameters.
     fn params(&self) -> Vec<Param> {
         Vec::new()
     }
     /// Checks (or re-checks, when the set of perceived obstacles changes) the task from
-    /// `problem.start`. `Infeasible` at the start stops the run before the robot moves.
+    /// `problem.start`. `Infeasible` at the start stops the run before the robot moves;
+    /// `restart` drops the steps handed out so far.
     fn solve(&mut self, problem: &Problem, termination: &Termination) -> Solution;
     /// The steps to carry out next, once the executor has finished the previous ones.
+    /// Events and telemetry for the log go into `report` (`report.plan_time`: the seconds
+    /// a search of this call took).
     fn next(&mut self, problem: &Problem, termination: &Termination, report: &mut Report) -> Next;
-    /// Called every control tick of a swing this planner handed out.
+    /// Called every control tick of a swing this planner handed out; `swing.offset` may
+    /// be changed to bend the limb off its path.
     fn swing(
         &mut self,
         _problem: &Problem,
@@ -310,5 +392,15 @@ pub trait Planner {
         _report: &mut Report,
     ) -> SwingControl {
         SwingControl::Follow { rate: 1.0 }
+    }
+    /// Whether the planner broke (checked after every call): the run stops with the
+    /// fault's verdict. A planner that only gives up returns [`Next::Failed`] instead.
+    fn fault(&self) -> Option<Fault> {
+        None
+    }
+    /// The run has ended: release what the planner holds (a process, a connection) and
+    /// hand over files for the log.
+    fn finish(&mut self) -> Vec<Attachment> {
+        Vec::new()
     }
 }

@@ -80,6 +80,21 @@ impl RunObserver for Recorder {
         self.write_scene(model, first);
     }
 
+    fn attach(&mut self, a: &crate::plan::Attachment) {
+        if let Some(f) = &self.file {
+            let r = f.writer.attach(&foxglove::McapAttachment {
+                log_time: 0,
+                create_time: 0,
+                name: a.name.clone(),
+                media_type: a.media_type.clone(),
+                data: std::borrow::Cow::Borrowed(&a.data),
+            });
+            if let Err(e) = r {
+                self.fail(e);
+            }
+        }
+    }
+
     fn tick(&mut self, model: &RobotModel, tick: &Snapshot) {
         let t = tick.time;
         let (ns, ts) = (nanos(t), stamp(t));

@@ -2,7 +2,7 @@
 //! solves and decisions, the executor's steps.
 
 use crate::exec::ExecEvent;
-use crate::plan::{PlanEvent, PlannerKind, Status};
+use crate::plan::{FaultKind, PlanEvent, PlannerKind, Status};
 use crate::sim::SimEvent;
 
 /// Something that happened, with the simulated time (s).
@@ -26,6 +26,13 @@ pub enum EventKind {
     },
     /// A planner decided something.
     Plan(PlanEvent),
+    /// The planner broke (crashed, hung past its budget, answered nonsense): the run
+    /// stops here.
+    PlannerFault {
+        planner: PlannerKind,
+        kind: FaultKind,
+        detail: String,
+    },
     /// The executor started a step.
     Exec(ExecEvent),
     /// A scheduled disturbance started (`on`) or ended on a robot link: force N, torque
@@ -49,6 +56,14 @@ impl std::fmt::Display for EventKind {
                 detail,
             } => write!(f, "planner {planner}: {} ({detail})", status.name()),
             EventKind::Plan(e) => write!(f, "{e}"),
+            EventKind::PlannerFault {
+                planner,
+                kind,
+                detail,
+            } => match kind {
+                FaultKind::Failed => write!(f, "planner {planner} failed: {detail}"),
+                FaultKind::Timeout => write!(f, "planner {planner} timed out: {detail}"),
+            },
             EventKind::Exec(e) => write!(f, "{e}"),
             EventKind::Disturbance {
                 link,

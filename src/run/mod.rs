@@ -5,6 +5,7 @@
 //! the queued commands, rapier). A [`RunState`] holds everything a run needs to go on.
 
 pub mod event;
+pub mod external;
 mod metrics;
 pub mod observe;
 mod perception;
@@ -22,7 +23,9 @@ use crate::exec::{self, CupCommand, ExecConfig, Executor};
 use crate::kin::check::{Checker, Environment};
 use crate::model::RobotModel;
 use crate::plan::config::PlannerConfig;
-use crate::plan::{CupView, Observation, Planner, Problem, Status as PlanStatus, Termination};
+use crate::plan::{
+    CupView, FaultKind, Observation, Planner, Problem, Status as PlanStatus, Termination,
+};
 use crate::scenario::Scenario;
 use crate::sim::{JointReading, Sim, SimCommand};
 use crate::verdict::{judge, Metrics, Status, Verdict};
@@ -88,6 +91,8 @@ pub struct RunState<'m> {
     events: Vec<Event>,
     trajectory: Vec<Vec<f64>>,
     stopped: Option<Status>,
+    /// Why the planner broke, if it did.
+    fault: Option<String>,
     up: Vector3<f64>,
     /// The scenario's disturbances: link, first and last physics step (the force is on
     /// from the first step to before the last).
@@ -171,6 +176,11 @@ pub fn run_observed(
                     break;
                 }
             }
+            // A planner that broke stops the run before its answer is carried out.
+            if state.planner_broke() {
+                state.emit_pending(observer, opts.progress);
+                break;
+            }
             state.command(&out);
             state
                 .meter
@@ -239,6 +249,7 @@ impl<'m> RunState<'m> {
             events: Vec::new(),
             trajectory: Vec::new(),
             stopped: None,
+            fault: None,
             up,
             disturbances,
         })
@@ -353,12 +364,41 @@ impl<'m> RunState<'m> {
         self.meter.set_reported_events(self.events.len());
     }
 
+    /// Whether the planner broke in this tick's calls: the run then stops with the
+    /// fault's verdict, the fault an event and the task's failure.
+    fn planner_broke(&mut self) -> bool {
+        let Some(fault) = self.planner.fault() else {
+            return false;
+        };
+        let t = self.sim.time();
+        let planner = self.planner.kind();
+        self.meter
+            .fail(t, format!("planner {planner}: {}", fault.detail));
+        self.stopped = Some(match fault.kind {
+            FaultKind::Failed => Status::PlannerFailed,
+            FaultKind::Timeout => Status::Timeout,
+        });
+        self.fault = Some(fault.detail.clone());
+        self.events.push(Event {
+            time: t,
+            kind: EventKind::PlannerFault {
+                planner,
+                kind: fault.kind,
+                detail: fault.detail,
+            },
+        });
+        true
+    }
+
     fn finish(
-        self,
+        mut self,
         observer: &mut dyn RunObserver,
         seed: u64,
         wall: std::time::Instant,
     ) -> RunResult {
+        for a in self.planner.finish() {
+            observer.attach(&a);
+        }
         let stopped = match self.stopped {
             None if self.meter.infeasible() => Some(Status::Infeasible),
             s => s,
@@ -366,13 +406,16 @@ impl<'m> RunState<'m> {
         let metrics = self
             .meter
             .finish(self.model, &self.sc, &self.sim, &self.events);
-        let verdict = judge(
+        let mut verdict = judge(
             &self.sc.criteria,
             &metrics,
             self.sc.sim.dt,
             self.sim.diverged(),
             stopped,
         );
+        if let Some(why) = self.fault.take() {
+            verdict.reason = Some(why);
+        }
         observer.finish(&verdict, &metrics, self.sim.time());
         RunResult {
             verdict,

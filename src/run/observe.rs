@@ -94,6 +94,8 @@ pub trait RunObserver {
     );
     fn tick(&mut self, model: &RobotModel, tick: &Snapshot);
     fn event(&mut self, event: &Event);
+    /// A file the planner handed over when the run ended (before `finish`).
+    fn attach(&mut self, _attachment: &crate::plan::Attachment) {}
     fn finish(&mut self, verdict: &Verdict, metrics: &Metrics, time: f64);
 }
 

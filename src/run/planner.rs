@@ -1,16 +1,16 @@
-//! The planner a scenario names, built once from its task table.
+//! The planner a scenario names, built once from its task table: a built-in one, an
+//! external process ([`super::external`]), or one of the installed registry's.
 
 use crate::model::RobotModel;
 use crate::plan::climb_replan::Avoidance;
 use crate::plan::config::PlannerConfig;
 use crate::plan::progressive_ga::ProgressiveGa;
-use crate::plan::reach::ReachTask;
+use crate::plan::registry::{self, PlannerContext};
 use crate::plan::rrt_connect::RrtConnect;
 use crate::plan::script::ScriptPlanner;
-use crate::plan::two_grade::{ClimbMove, TwoGrade};
+use crate::plan::two_grade::TwoGrade;
 use crate::plan::{Planner, PlannerKind};
 use crate::scenario::Scenario;
-use nalgebra::Vector3;
 
 /// The planner a scenario names, with the parameters of `cfg`, seeded with `seed`. Err:
 /// a limb the model does not have, or a task the planner cannot take.
@@ -20,26 +20,20 @@ pub fn make_planner(
     cfg: &PlannerConfig,
     seed: u64,
 ) -> Result<Box<dyn Planner>, String> {
-    let limb = |name: &str| {
-        model
-            .limb_id(name)
-            .ok_or_else(|| format!("the model has no limb '{name}'"))
+    let cx = PlannerContext {
+        model,
+        scenario: sc,
+        seed,
     };
     let kind = cfg.kind;
-    let reach = match &sc.task.reach {
-        Some(r) => Some(ReachTask {
-            limb: limb(&r.limb)?,
-            target: Vector3::from(r.target),
-            tolerance: r.tolerance,
-            balance_margin: r.balance_margin,
-            planes: Vec::new(),
-            support: None,
-        }),
-        None => None,
-    };
+    let reach = cx.reach()?;
     let ga = cfg.ga;
     match (kind, reach) {
         (PlannerKind::Script, _) => Ok(Box::new(ScriptPlanner::new(model, sc.task.step.clone())?)),
+        (PlannerKind::External, _) => Ok(Box::new(super::external::ExternalPlanner::new(&cx)?)),
+        (PlannerKind::Registered(name), _) => registry::find(name)
+            .ok_or_else(|| format!("no planner '{name}' is registered in this binary"))?
+            .build(&cx),
         (PlannerKind::ProgressiveGa, Some(task)) => {
             Ok(Box::new(ProgressiveGa::new(task, ga, seed)))
         }
@@ -48,23 +42,7 @@ pub fn make_planner(
         ))),
         (PlannerKind::RrtConnect, Some(task)) => Ok(Box::new(RrtConnect::new(task, cfg.rrt, seed))),
         (kind, None) => {
-            let moves = sc
-                .task
-                .climb
-                .as_ref()
-                .map(|c| {
-                    c.moves
-                        .iter()
-                        .map(|m| {
-                            Ok(ClimbMove {
-                                limb: limb(&m.limb)?,
-                                target: Vector3::from(m.target),
-                            })
-                        })
-                        .collect::<Result<Vec<_>, String>>()
-                })
-                .transpose()?
-                .unwrap_or_default();
+            let moves = cx.climb()?;
             if moves.is_empty() {
                 return Err(format!(
                     "planner {kind} needs a [task.reach] or [[task.climb.move]] task"

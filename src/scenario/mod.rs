@@ -6,6 +6,7 @@ mod criteria;
 mod defaults;
 use defaults::*;
 mod disturbance;
+pub mod external;
 mod obstacle;
 pub use criteria::{Check, Criteria, CupAt, CupOn, CupReach, CupStrikes};
 pub use obstacle::{ObstacleShape, ObstacleSpec, Waypoint};
@@ -386,6 +387,8 @@ pub struct TaskSpec {
     /// The second grade's fuzzy rule base.
     #[serde(default)]
     pub compliance: Option<ComplianceSpec>,
+    #[serde(default)]
+    pub external: Option<external::ExternalSpec>,
 }
 
 /// Moves of a climb, in order: each puts one cup on a point of a steel surface.

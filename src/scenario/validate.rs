@@ -303,6 +303,18 @@ impl Validator<'_> {
                 )?;
             }
         }
+        if let Some(e) = &f.task.external {
+            if e.command.trim().is_empty() {
+                return Err(self.bad("task.external.command", "is empty"));
+            }
+            self.positive("task.external.budget", e.budget)?;
+            self.within(
+                "task.external.budget",
+                e.budget,
+                0.0,
+                super::external::MAX_BUDGET,
+            )?;
+        }
         match f.task.planner.as_str() {
             "script" => {
                 if f.task.step.is_empty() {
@@ -312,19 +324,11 @@ impl Validator<'_> {
             "progressive_ga" | "vsga" | "rrt_connect" => {
                 if f.task.reach.is_none() && f.task.climb.is_some() {
                     self.climb(f)?;
-                } else {
-                    let r = f.task.reach.as_ref().ok_or_else(|| {
-                        self.bad(
-                            "task.reach",
-                            "the GA and RRT-Connect planners need a reach task or a climb task",
-                        )
-                    })?;
-                    self.limb("task.reach.limb", &r.limb)?;
-                    for (i, v) in r.target.iter().enumerate() {
-                        self.finite(&format!("task.reach.target[{i}]"), *v)?;
-                    }
-                    self.positive("task.reach.tolerance", r.tolerance)?;
-                    self.finite("task.reach.balance_margin", r.balance_margin)?;
+                } else if f.task.reach.is_none() {
+                    return Err(self.bad(
+                        "task.reach",
+                        "the GA and RRT-Connect planners need a reach task or a climb task",
+                    ));
                 }
             }
             "two_grade" => {
@@ -336,14 +340,32 @@ impl Validator<'_> {
                     ));
                 }
             }
-            other => {
-                return Err(self.bad(
-                    "task.planner",
-                    format!(
-                    "unknown planner '{other}' (available: script, progressive_ga, vsga, rrt_connect, two_grade)"
-                ),
-                ));
+            "external" => {
+                if f.task.external.is_none() {
+                    return Err(self.bad(
+                        "task.external",
+                        "planner = \"external\" needs [task.external] command = \"<program>\"",
+                    ));
+                }
+                if f.task.climb.is_some() {
+                    self.climb(f)?;
+                }
             }
+            // A planner a binary registered: the planner registry (`plan::config`) knows
+            // the names, and refuses one it does not have with the file and the key.
+            _ => {
+                if f.task.climb.is_some() {
+                    self.climb(f)?;
+                }
+            }
+        }
+        if let Some(r) = &f.task.reach {
+            self.limb("task.reach.limb", &r.limb)?;
+            for (i, v) in r.target.iter().enumerate() {
+                self.finite(&format!("task.reach.target[{i}]"), *v)?;
+            }
+            self.positive("task.reach.tolerance", r.tolerance)?;
+            self.finite("task.reach.balance_margin", r.balance_margin)?;
         }
         // A step's duration or timeout: at least one control period, at most a run.
         let step_time = |key: String, v: f64| -> Result<()> {
