@@ -12,11 +12,17 @@ use trilimb::plan::registry::Registry;
 use trilimb::plan::step::{LimbPath, Polyline, Settle, Step, SwingPath};
 use trilimb::plan::{Next, Planner, PlannerKind, Problem, Report, Solution, Status, Termination};
 
-/// rad/s the joints move at (the profile's peak), the most correction moves, and the
-/// fixed-point iterations that put the face (not the ankle) on the goal.
+/// rad/s the joints move at (the profile's peak), s a move takes at least, the most
+/// correction moves, the fixed-point iterations that put the face (not the ankle) on the
+/// goal, and when a move has settled: its joints within rad of the end, or s after it.
 const SPEED: f64 = 0.3;
+const MIN_DURATION: f64 = 0.5;
 const MAX_MOVES: usize = 4;
 const IK_ITERATIONS: usize = 8;
+const SETTLE: Settle = Settle {
+    tolerance: 0.002,
+    timeout: Some(1.0),
+};
 
 struct StraightReach {
     task: ReachTask,
@@ -83,12 +89,9 @@ impl Planner for StraightReach {
             path: SwingPath::Joints(LimbPath::Polyline(Polyline::at_peak_speed(
                 vec![from, to],
                 SPEED,
-                0.5,
+                MIN_DURATION,
             ))),
-            settle: Some(Settle {
-                tolerance: 0.002,
-                timeout: Some(1.0),
-            }),
+            settle: Some(SETTLE),
             approach: None,
         }])
     }

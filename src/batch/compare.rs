@@ -182,6 +182,14 @@ impl Variant {
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
         if let toml::Value::Table(t) = task {
             t.insert("planner".into(), self.kind.name().into());
+            // `--external` gives the table outside the file.
+            if let Some(e) = &sc.task.external {
+                let mut ext = toml::Table::new();
+                ext.insert("command".into(), e.command.clone().into());
+                ext.insert("args".into(), e.args.clone().into());
+                ext.insert("budget".into(), e.budget.into());
+                t.insert("external".into(), toml::Value::Table(ext));
+            }
             if self.edit.is_some() {
                 // The file's own [task.vsga] values stay; the rule switches are the
                 // variant's (they are all it edits).
@@ -210,6 +218,7 @@ impl Variant {
         })?;
         let mut out = Scenario::parse(&sc.path, text)?;
         out.task.planner = self.kind.name().to_string();
+        out.task.external = sc.task.external.clone();
         Ok(out)
     }
 }

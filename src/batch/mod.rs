@@ -62,6 +62,30 @@ pub fn override_planner(sc: &mut Scenario, p: &str) -> std::result::Result<(), B
     Ok(())
 }
 
+/// `--external "PROGRAM ARG..."`: runs the scenario's task with an external planner
+/// started by this command line (split at white space, no quoting; relative paths from
+/// the current folder, where it starts), with the budget of the scenario's
+/// `[task.external]` if it has one. Err: an empty command.
+pub fn set_external(sc: &mut Scenario, command: &str) -> std::result::Result<(), BadInput> {
+    let mut words = command.split_whitespace().map(str::to_string);
+    let Some(program) = words.next() else {
+        return Err(BadInput::new(&sc.path, "--external", "is empty"));
+    };
+    let budget = sc
+        .task
+        .external
+        .as_ref()
+        .map_or(crate::scenario::external::DEFAULT_BUDGET, |e| e.budget);
+    sc.task.external = Some(crate::scenario::external::ExternalSpec {
+        command: program,
+        args: words.collect(),
+        budget,
+        dir: Some(PathBuf::from(".")),
+    });
+    sc.task.planner = "external".into();
+    Ok(())
+}
+
 /// The files a run reads: the scenario, the model's sidecar and URDF, the rule file.
 pub fn input_files(sc: &Scenario, model: &RobotModel) -> Vec<PathBuf> {
     let mut v = vec![

@@ -56,6 +56,12 @@ enum Cmd {
         /// Run the scenario's task with this planner instead of its own.
         #[arg(long, value_parser = planners())]
         planner: Option<String>,
+        /// Run the scenario's task with an external planner started by this command
+        /// line, e.g. "python3 clients/python/examples/reach_and_step.py" (split at white
+        /// space; it starts in the current folder; the protocol:
+        /// docs/reference/external-protocol.md).
+        #[arg(long, value_name = "COMMAND")]
+        external: Option<String>,
         /// Serve the run live over the Foxglove WebSocket protocol on HOST:PORT.
         #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
         live: Option<String>,
@@ -101,6 +107,12 @@ enum Cmd {
         /// One JSON object (summary per planner, every run) instead of the table.
         #[arg(long)]
         json: bool,
+        /// The planner `external` of --planners: started by this command
+        /// line, e.g. "python3 clients/python/examples/reach_and_step.py" (split at white
+        /// space; it starts in the current folder; the protocol:
+        /// docs/reference/external-protocol.md).
+        #[arg(long, value_name = "COMMAND")]
+        external: Option<String>,
     },
     /// Run every scenario of a folder in parallel: a table (or --json lines) and a JUnit
     /// report; exit 0 only if every scenario passes, 2 if one is bad input, 3 if a report
@@ -141,6 +153,12 @@ enum Cmd {
         /// Run the scenario's task with this planner instead of its own.
         #[arg(long, value_parser = planners())]
         planner: Option<String>,
+        /// Run the scenario's task with an external planner started by this command
+        /// line, e.g. "python3 clients/python/examples/reach_and_step.py" (split at white
+        /// space; it starts in the current folder; the protocol:
+        /// docs/reference/external-protocol.md).
+        #[arg(long, value_name = "COMMAND")]
+        external: Option<String>,
         /// Run only shard I of N: the runs whose index is I mod N [default: from
         /// SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT, or JOB_COMPLETION_INDEX with
         /// TRILIMB_SHARDS].
@@ -222,6 +240,7 @@ pub fn main_with(planners: Registry) -> ExitCode {
             no_record,
             max_wall,
             planner,
+            external,
             live,
             rate,
         } => crate::cli::run(&crate::cli::RunArgs {
@@ -233,6 +252,7 @@ pub fn main_with(planners: Registry) -> ExitCode {
             command_line: command_line(),
             max_wall,
             planner,
+            external,
             live,
             rate,
         }),
@@ -257,6 +277,7 @@ pub fn main_with(planners: Registry) -> ExitCode {
             runs,
             seed,
             planner,
+            external,
             shard,
             threads,
             json,
@@ -269,6 +290,7 @@ pub fn main_with(planners: Registry) -> ExitCode {
             runs,
             seed,
             planner,
+            external,
             shard,
             threads,
             json,
@@ -289,6 +311,7 @@ pub fn main_with(planners: Registry) -> ExitCode {
             kinematic,
             cup_limit_scale,
             json,
+            external,
         } => crate::cli::compare(
             &scenario,
             &planners,
@@ -298,6 +321,7 @@ pub fn main_with(planners: Registry) -> ExitCode {
                 cup_limit_scale,
             },
             json,
+            external.as_deref(),
         ),
     };
     ExitCode::from(code)

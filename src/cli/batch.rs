@@ -15,9 +15,10 @@ pub fn compare(
     seeds: (u64, u64),
     opts: crate::batch::compare::CompareOptions,
     json: bool,
+    external: Option<&str>,
 ) -> u8 {
     let kinematic = opts.kinematic;
-    let (sc, model) = match load(path, None) {
+    let (sc, model) = match load(path, None, external) {
         Ok(x) => x,
         Err(code) => return code,
     };
@@ -151,6 +152,8 @@ pub struct SweepArgs {
     pub runs: u64,
     pub seed: u64,
     pub planner: Option<String>,
+    /// `--external "PROGRAM ARG..."`: with this external planner.
+    pub external: Option<String>,
     pub shard: Option<(u64, u64)>,
     /// Worker threads (None: one per core).
     pub threads: Option<usize>,
@@ -177,7 +180,11 @@ fn lines_code(lines: &[RunLine]) -> u8 {
 /// input, 3 when a log or standard output could not be written. With `--json` each run's
 /// line is written (and flushed) as soon as every earlier seed has finished.
 pub fn sweep(args: &SweepArgs) -> u8 {
-    let (sc, model) = match load(&args.scenario, args.planner.as_deref()) {
+    let (sc, model) = match load(
+        &args.scenario,
+        args.planner.as_deref(),
+        args.external.as_deref(),
+    ) {
         Ok(x) => x,
         Err(code) => return code,
     };

@@ -100,18 +100,24 @@ fn report_error(e: &crate::error::Error) -> u8 {
     }
 }
 
-/// Loads a scenario and its robot model, with `planner` in place of the scenario's own.
-/// Err: the exit code (the message is printed).
+/// Loads a scenario and its robot model, with `planner` in place of the scenario's own,
+/// or the external planner of the command line `external` (`--external`). Err: the exit
+/// code (the message is printed).
 fn load(
     path: &std::path::Path,
     planner: Option<&str>,
+    external: Option<&str>,
 ) -> Result<(crate::scenario::Scenario, crate::model::RobotModel), u8> {
     let (mut sc, model) = crate::batch::load(path).map_err(|e| report_error(&e))?;
+    let bad = |e: crate::error::BadInput| {
+        say!("error: bad input: {e}");
+        EXIT_BAD_INPUT
+    };
+    if let Some(c) = external {
+        crate::batch::set_external(&mut sc, c).map_err(bad)?;
+    }
     if let Some(p) = planner {
-        crate::batch::override_planner(&mut sc, p).map_err(|e| {
-            say!("error: bad input: {e}");
-            EXIT_BAD_INPUT
-        })?;
+        crate::batch::override_planner(&mut sc, p).map_err(bad)?;
     }
     Ok((sc, model))
 }

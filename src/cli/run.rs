@@ -21,6 +21,8 @@ pub struct RunArgs {
     pub max_wall: f64,
     /// Run with this planner instead of the scenario's.
     pub planner: Option<String>,
+    /// `--external "PROGRAM ARG..."`: with this external planner.
+    pub external: Option<String>,
     /// Serve the run live on HOST:PORT (`--live`), paced at `rate` × real time.
     pub live: Option<String>,
     pub rate: f64,
@@ -34,7 +36,11 @@ pub fn mark(passed: bool) -> String {
 /// `trilimb run`: returns 0 pass, 1 fail, 2 bad input, 3 the log could not be written.
 pub fn run(args: &RunArgs) -> u8 {
     let started = Instant::now();
-    let (sc, model) = match load(&args.scenario, args.planner.as_deref()) {
+    let (sc, model) = match load(
+        &args.scenario,
+        args.planner.as_deref(),
+        args.external.as_deref(),
+    ) {
         Ok(x) => x,
         Err(code) => return code,
     };

@@ -22,6 +22,10 @@ pub struct ExternalSpec {
     /// it the run ends with the verdict `timeout`.
     #[serde(default = "default_budget")]
     pub budget: f64,
+    /// The folder it starts in and relative paths are taken from (None: the scenario's;
+    /// `--external` sets the current one).
+    #[serde(skip)]
+    pub dir: Option<std::path::PathBuf>,
 }
 
 fn default_budget() -> f64 {

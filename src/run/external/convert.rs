@@ -16,8 +16,9 @@ pub fn pose(p: &Isometry3<f64>) -> Pose {
     }
 }
 
+/// A vector's components (a negative zero written as zero).
 pub fn v3(v: &Vector3<f64>) -> [f64; 3] {
-    [v.x, v.y, v.z]
+    [v.x + 0.0, v.y + 0.0, v.z + 0.0]
 }
 
 /// The model's kinematics as the protocol sends them.

@@ -64,12 +64,13 @@ impl ExternalPlanner {
             .external
             .clone()
             .ok_or("planner external needs [task.external] command = \"<program>\"")?;
-        let dir = sc
-            .path
-            .parent()
-            .filter(|d| !d.as_os_str().is_empty())
-            .unwrap_or(Path::new("."))
-            .to_path_buf();
+        let dir = spec.dir.clone().unwrap_or_else(|| {
+            sc.path
+                .parent()
+                .filter(|d| !d.as_os_str().is_empty())
+                .unwrap_or(Path::new("."))
+                .to_path_buf()
+        });
         let hello = Hello {
             id: 0,
             protocol: PROTOCOL,
@@ -257,6 +258,15 @@ impl ExternalPlanner {
         id
     }
 
+    /// The fault in words, for the answer the executor gets from a broken planner.
+    fn why(&self) -> String {
+        let detail = self
+            .fault
+            .as_ref()
+            .map_or("it broke", |f| f.detail.as_str());
+        format!("the external planner: {detail}")
+    }
+
     fn unexpected(&mut self, answer: &FromPlanner, asked: &str, allowed: &str) {
         self.broke(
             FaultKind::Failed,
@@ -275,14 +285,13 @@ impl Planner for ExternalPlanner {
     }
 
     fn solve(&mut self, problem: &Problem, _termination: &Termination) -> Solution {
-        let broken = Solution::new(Status::Timeout, "the external planner broke");
         let id = self.id();
         let msg = ToPlanner::Solve {
             id,
             observation: convert::observation(&self.model, problem),
         };
         let Ok(answer) = self.ask(&msg, "solve") else {
-            return broken;
+            return Solution::new(Status::Timeout, self.why());
         };
         let FromPlanner::Solution {
             status,
@@ -292,7 +301,7 @@ impl Planner for ExternalPlanner {
         } = answer
         else {
             self.unexpected(&answer, "solve", "solution");
-            return broken;
+            return Solution::new(Status::Timeout, self.why());
         };
         let status = match status.as_str() {
             "exact" => Status::Exact,
@@ -306,7 +315,7 @@ impl Planner for ExternalPlanner {
                         "message {id} (solve): status '{other}' is not exact, approximate, timeout or infeasible"
                     ),
                 );
-                return broken;
+                return Solution::new(Status::Timeout, self.why());
             }
         };
         Solution {
@@ -317,14 +326,13 @@ impl Planner for ExternalPlanner {
     }
 
     fn next(&mut self, problem: &Problem, _termination: &Termination, report: &mut Report) -> Next {
-        let broken = Next::Failed("the external planner broke".into());
         let id = self.id();
         let msg = ToPlanner::Next {
             id,
             observation: convert::observation(&self.model, problem),
         };
         let Ok(answer) = self.ask(&msg, "next") else {
-            return broken;
+            return Next::Failed(self.why());
         };
         match answer {
             FromPlanner::Steps { steps, work, .. } => {
@@ -348,7 +356,7 @@ impl Planner for ExternalPlanner {
                     }
                     Err(why) => {
                         self.broke(FaultKind::Failed, format!("message {id} (next): {why}"));
-                        broken
+                        Next::Failed(self.why())
                     }
                 }
             }
@@ -356,7 +364,7 @@ impl Planner for ExternalPlanner {
             FromPlanner::Failed { reason, .. } => Next::Failed(reason),
             other => {
                 self.unexpected(&other, "next", "steps, done or failed");
-                broken
+                Next::Failed(self.why())
             }
         }
     }
@@ -371,7 +379,6 @@ impl Planner for ExternalPlanner {
         if !self.swing_ticks {
             return SwingControl::Follow { rate: 1.0 };
         }
-        let broken = SwingControl::Fail("the external planner broke".into());
         let id = self.id();
         let msg = ToPlanner::Swing {
             id,
@@ -384,7 +391,7 @@ impl Planner for ExternalPlanner {
             },
         };
         let Ok(answer) = self.ask(&msg, "swing") else {
-            return broken;
+            return SwingControl::Fail(self.why());
         };
         match answer {
             FromPlanner::Follow { rate, offset, .. } => {
@@ -398,7 +405,7 @@ impl Planner for ExternalPlanner {
                             steps::MAX_RATE
                         ),
                     );
-                    return broken;
+                    return SwingControl::Fail(self.why());
                 }
                 if let Some(o) = offset {
                     swing.offset = o;
@@ -409,7 +416,7 @@ impl Planner for ExternalPlanner {
             FromPlanner::Failed { reason, .. } => SwingControl::Fail(reason),
             other => {
                 self.unexpected(&other, "swing", "follow, replan or failed");
-                broken
+                SwingControl::Fail(self.why())
             }
         }
     }
