@@ -235,7 +235,10 @@ fn compare_takes_an_external_planner_beside_a_built_in_one() {
 /// `reach_static` with the fault planner of `mode` and a budget of `budget` s, run from
 /// the CLI: the exit code, the log's verdict and the stderr attachment.
 fn fault(mode: &str, budget: f64) -> (Option<i32>, serde_json::Value, String) {
-    let d = tmp("external", mode);
+    // Tests run at once; each call has a folder of its own.
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = CALLS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    let d = tmp("external", &format!("{mode}-{n}"));
     let text = reach_static_naming("external");
     let script = root().join(FAULTS);
     let sc = d.join("fault.toml");
@@ -498,4 +501,31 @@ fn the_protocol_reference_shows_the_messages_the_bench_sends_and_reads() {
         shown, types,
         "every message the bench sends is in the reference"
     );
+}
+
+/// The Python client's forward kinematics (from the hello alone) against the simulation:
+/// every cup face the bench observed, over a whole reach with swing ticks, is where the
+/// client puts it from the observation's base pose and joint angles (the simulation holds
+/// poses in f32: about 0.2 µm; a wrong axis, offset or joint order is millimetres off).
+#[test]
+fn the_python_clients_kinematics_put_every_cup_face_where_the_simulation_has_it() {
+    use std::io::Write;
+    let (_, _, recorded) = fault("record", 5.0);
+    let mut child = Command::new("python3")
+        .arg(root().join("tests/external/check_fk.py"))
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(recorded.as_bytes())
+        .unwrap();
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["faces"].as_u64().unwrap() >= 100, "{v}");
+    assert!(v["worst"].as_f64().unwrap() < 1e-5, "{v}");
 }
