@@ -232,9 +232,9 @@ fn compare_takes_an_external_planner_beside_a_built_in_one() {
     assert_eq!(runs[0]["mode"], "physical");
 }
 
-/// `reach_static` with the fault planner of `mode` and a budget of `budget` s, run from
-/// the CLI: the exit code, the log's verdict and the stderr attachment.
-fn fault(mode: &str, budget: f64) -> (Option<i32>, serde_json::Value, String) {
+/// A folder of its own with `reach_static` run by the fault planner of `mode`, with a
+/// budget of `budget` s: the folder and the scenario file.
+fn fault_scenario(mode: &str, budget: f64) -> (PathBuf, PathBuf) {
     // Tests run at once; each call has a folder of its own.
     static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let n = CALLS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
@@ -250,6 +250,13 @@ fn fault(mode: &str, budget: f64) -> (Option<i32>, serde_json::Value, String) {
         ),
     )
     .unwrap();
+    (d, sc)
+}
+
+/// `reach_static` with the fault planner of `mode` and a budget of `budget` s, run from
+/// the CLI: the exit code, the log's verdict and the stderr attachment.
+fn fault(mode: &str, budget: f64) -> (Option<i32>, serde_json::Value, String) {
+    let (d, sc) = fault_scenario(mode, budget);
     let log = d.join("fault.mcap");
     let started = std::time::Instant::now();
     let o = Command::new(bin())
@@ -528,4 +535,38 @@ fn the_python_clients_kinematics_put_every_cup_face_where_the_simulation_has_it(
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(v["faces"].as_u64().unwrap() >= 100, "{v}");
     assert!(v["worst"].as_f64().unwrap() < 1e-5, "{v}");
+}
+
+/// Simulated seconds from the start of the run's only swing to the task's end (the
+/// planner says done at the `next` that follows the swing, on the tick it ends).
+fn swing_time(mode: &str) -> f64 {
+    use trilimb::exec::{ExecEvent, StepLabel};
+    use trilimb::run::EventKind;
+    let (d, sc) = fault_scenario(mode, 5.0);
+    let (sc, model) = trilimb::batch::load(&sc).unwrap();
+    let r = trilimb::run::run(&model, &sc, &trilimb::run::RunOptions::default());
+    let _ = std::fs::remove_dir_all(&d);
+    let start = r
+        .events
+        .iter()
+        .find(|e| {
+            matches!(
+                e.kind,
+                EventKind::Exec(ExecEvent::Started(StepLabel::Swing { .. }))
+            )
+        })
+        .unwrap_or_else(|| panic!("{mode}: no swing"))
+        .time;
+    r.metrics.task_time.expect("the task is done") - start
+}
+
+/// A planner that asks for swing ticks steers the swing's clock: `follow` at rate 0.5
+/// makes a 1 s path take 2 s of simulated time; at rate 1 a 0.5 s path takes 0.5 s.
+#[test]
+fn swing_ticks_set_the_rate_of_the_swings_clock() {
+    let period = 0.01;
+    let half = swing_time("half_speed");
+    assert!((half - 2.0).abs() <= period + 1e-9, "{half} s");
+    let full = swing_time("record");
+    assert!((full - 0.5).abs() <= period + 1e-9, "{full} s");
 }

@@ -12,6 +12,8 @@ joint_count   answers a joint waypoint with 2 angles for the 3 driven joints
 unknown_limb  answers a swing of limb 'd'
 out_of_range  answers a joint waypoint past the knee's limit
 wrong_id      answers with the id of an earlier message
+half_speed    breaks nothing: asks for swing ticks, swings the yaw 0.1 rad in a 1 s path
+              followed at half speed, then says done
 record        breaks nothing: writes every message it gets to stderr (one JSON object a
               line), asks for swing ticks, swings in place, then says done
 """
@@ -35,7 +37,10 @@ def send(line):
 
 class Faulty(tp.Planner):
     name = "fault " + MODE
-    swing_ticks = MODE == "record"
+    swing_ticks = MODE in ("record", "half_speed")
+
+    def swing(self, obs, swing):
+        return {"rate": 0.5 if MODE == "half_speed" else 1.0}
 
     def start(self, hello):
         self.nexts = 0
@@ -49,6 +54,8 @@ class Faulty(tp.Planner):
         here = [obs["targets"][j] for j in worm]
         if MODE == "record":
             return [tp.swing_joints(limb, [here], 0.5)] if self.nexts == 2 else tp.DONE
+        if MODE == "half_speed":
+            return [tp.swing_joints(limb, [[here[0] + 0.1] + here[1:]], 1.0)] if self.nexts == 2 else tp.DONE
         tp.log("fault_planner: %s at t = %.3f s" % (MODE, obs["time"]))
         if MODE == "crash":
             sys.exit(3)
