@@ -132,14 +132,31 @@ pub const VARIANTS: [Variant; 14] = [
     },
 ];
 
-/// The names of [`VARIANTS`], for the command line.
+/// The names of [`VARIANTS`], `external` (the scenario's `[task.external]`) and the
+/// registered planners, for the command line.
 pub fn variant_names() -> Vec<&'static str> {
-    VARIANTS.iter().map(|v| v.name).collect()
+    let others = crate::plan::registry::names()
+        .into_iter()
+        .filter(|n| !crate::scenario::PLANNERS.contains(n));
+    VARIANTS.iter().map(|v| v.name).chain(others).collect()
 }
 
 /// The variant of a name.
 pub fn variant(name: &str) -> Option<Variant> {
-    VARIANTS.iter().copied().find(|v| v.name == name)
+    VARIANTS
+        .iter()
+        .copied()
+        .find(|v| v.name == name)
+        .or_else(|| {
+            let kind = PlannerKind::from_name(name)
+                .filter(|k| matches!(k, PlannerKind::External | PlannerKind::Registered(_)))?;
+            Some(Variant {
+                name: kind.name(),
+                kind,
+                edit: None,
+                doc: "a planner from outside: external, or one the binary registered",
+            })
+        })
 }
 
 impl Variant {
@@ -165,6 +182,14 @@ impl Variant {
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
         if let toml::Value::Table(t) = task {
             t.insert("planner".into(), self.kind.name().into());
+            // `--external` gives the table outside the file.
+            if let Some(e) = &sc.task.external {
+                let mut ext = toml::Table::new();
+                ext.insert("command".into(), e.command.clone().into());
+                ext.insert("args".into(), e.args.clone().into());
+                ext.insert("budget".into(), e.budget.into());
+                t.insert("external".into(), toml::Value::Table(ext));
+            }
             if self.edit.is_some() {
                 // The file's own [task.vsga] values stay; the rule switches are the
                 // variant's (they are all it edits).
@@ -193,6 +218,7 @@ impl Variant {
         })?;
         let mut out = Scenario::parse(&sc.path, text)?;
         out.task.planner = self.kind.name().to_string();
+        out.task.external = sc.task.external.clone();
         Ok(out)
     }
 }

@@ -45,18 +45,44 @@ pub fn override_planner(sc: &mut Scenario, p: &str) -> std::result::Result<(), B
         }
         "two_grade" => sc.task.climb.is_some() && sc.task.compliance.is_some(),
         "script" => !sc.task.step.is_empty(),
-        _ => false,
+        "external" => sc.task.external.is_some(),
+        // A registered planner's factory decides what it takes.
+        other => crate::plan::registry::find(other).is_some(),
     };
     if !ok {
         return Err(BadInput::new(
             &sc.path,
             "--planner",
             format!(
-                "{p} cannot do this scenario's task (script needs [[task.step]], progressive_ga, vsga and rrt_connect [task.reach] or [task.climb], two_grade [task.climb] and [task.compliance])"
+                "{p} cannot do this scenario's task (script needs [[task.step]], progressive_ga, vsga and rrt_connect [task.reach] or [task.climb], two_grade [task.climb] and [task.compliance], external [task.external])"
             ),
         ));
     }
     sc.task.planner = p.to_string();
+    Ok(())
+}
+
+/// `--external "PROGRAM ARG..."`: runs the scenario's task with an external planner
+/// started by this command line (split at white space, no quoting; relative paths from
+/// the current folder, where it starts), with the budget of the scenario's
+/// `[task.external]` if it has one. Err: an empty command.
+pub fn set_external(sc: &mut Scenario, command: &str) -> std::result::Result<(), BadInput> {
+    let mut words = command.split_whitespace().map(str::to_string);
+    let Some(program) = words.next() else {
+        return Err(BadInput::new(&sc.path, "--external", "is empty"));
+    };
+    let budget = sc
+        .task
+        .external
+        .as_ref()
+        .map_or(crate::scenario::external::DEFAULT_BUDGET, |e| e.budget);
+    sc.task.external = Some(crate::scenario::external::ExternalSpec {
+        command: program,
+        args: words.collect(),
+        budget,
+        dir: Some(PathBuf::from(".")),
+    });
+    sc.task.planner = "external".into();
     Ok(())
 }
 
