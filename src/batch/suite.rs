@@ -158,6 +158,7 @@ fn run_loaded(file: &Path, l: &Loaded, opts: &SuiteOptions, runner: &Runner) -> 
             sink.as_ref()
                 .map_or_else(|| opts.stop.clone(), |s| s.stop_flag()),
         ),
+        interrupt: Some(opts.stop.clone()),
         max_wall: Some(opts.max_wall),
         ..RunOptions::default()
     };

@@ -215,6 +215,7 @@ pub fn run_one(
             sink.as_ref()
                 .map_or_else(|| opts.stop.clone(), |s| s.stop_flag()),
         ),
+        interrupt: Some(opts.stop.clone()),
         max_wall: Some(opts.max_wall),
         ..RunOptions::default()
     };

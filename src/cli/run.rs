@@ -103,6 +103,7 @@ pub fn run(args: &RunArgs) -> u8 {
         seed: args.seed,
         progress: args.progress,
         stop: Some(sink.as_ref().map_or_else(stop_flag, |s| s.stop_flag())),
+        interrupt: Some(stop_flag()),
         max_wall: Some(budget),
         operator,
     };

@@ -209,6 +209,7 @@ impl<'m> Checker<'m> {
 
     /// Checks link poses already computed by [`kin::forward`].
     pub fn check_poses(&self, poses: &[Isometry3<f64>], q: &[f64], env: &Environment) -> Report {
+        crate::kin::work::check();
         let m = self.model;
         let mut r = Report::default();
         for (j, jt) in m.joints.iter().enumerate() {
@@ -371,6 +372,7 @@ fn nearest_obstacle(
         |node, _| aabb_distance(&aabb, &node.aabb()),
         |leaf, _| {
             let (i, place) = &env.leaves[leaf as usize];
+            crate::kin::work::distances(1);
             query::distance(pose, shape, place, env.obstacles[*i].shape.as_ref())
                 .ok()
                 .map(|d| d.distance)

@@ -4,6 +4,7 @@
 pub mod check;
 pub mod convert;
 pub mod shape;
+pub mod work;
 
 use crate::model::{LinkId, RobotModel};
 use crate::scenario::RobotSpec;
@@ -11,6 +12,7 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 /// World poses of every link for a base pose and a joint vector (`q[j]` for joint `j`, rad).
 pub fn forward(model: &RobotModel, base: &Isometry3<f64>, q: &[f64]) -> Vec<Isometry3<f64>> {
+    work::forward();
     let mut poses = vec![Isometry3::identity(); model.links.len()];
     poses[model.root] = *base;
     for (ji, j) in model.joints.iter().enumerate() {
@@ -80,6 +82,7 @@ pub fn leg_ik_all(
     limb: usize,
     target: &Vector3<f64>,
 ) -> Result<Vec<LegSolution>, IkFailure> {
+    work::ik();
     let g = model.limbs[limb].geom;
     let local = g
         .hip

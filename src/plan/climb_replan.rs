@@ -193,7 +193,7 @@ impl SwingQuery<'_> {
         let hi: Q = limb.worm.map(|j| self.model.joints[j].upper);
         let path = rrt_connect(self.start, self.goal, (lo, hi), &valid, p, rng, term)
             .ok_or_else(|| no_path(p, term))?;
-        let path = shortcut(path, p.shortcut_iterations, p.resolution, &valid, rng);
+        let path = shortcut(path, p.shortcut_iterations, p.resolution, &valid, rng, term);
         let length = path_length(&path);
         Ok(Replanned {
             path: densify(&path, p.resolution.max(0.01) * 2.0),
@@ -243,7 +243,7 @@ impl SwingQuery<'_> {
                 return Err("the planning budget ran out".into());
             }
             let pp = plan_phase_with(
-                self.model, &task, ga, vs, &places, false, &self.base, &q, phase, rng,
+                self.model, &task, ga, vs, &places, false, &self.base, &q, phase, rng, term,
             );
             generations.extend(pp.generations);
             let Some(end) = pp.path.last().copied() else {

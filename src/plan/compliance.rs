@@ -329,6 +329,7 @@ impl RuleBase {
     /// its antecedents) and, per paper joint, Δθ by [`RuleBase::defuzzify`] (degrees; 0
     /// when no rule speaks for a joint).
     pub fn infer(&self, t: [f64; 3]) -> Inference {
+        crate::kin::work::inference();
         let mu: Vec<Vec<f64>> = t.iter().map(|&x| self.fuzzify(x)).collect();
         let mut strength = [[0.0f64; 9]; 5];
         // Per paper joint: Σ α_r c_r and Σ α_r (the weighted defuzzification).
@@ -482,6 +483,7 @@ impl Compliance {
                 for &i in list {
                     let s = &model.contact_spheres[i];
                     let c = centre(i);
+                    crate::kin::work::distances(1);
                     let proj = o.shape.project_point(
                         &crate::kin::convert::pose_to_glam(&o.pose),
                         crate::kin::convert::vec_to_glam(&c),

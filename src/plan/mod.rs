@@ -235,30 +235,40 @@ pub enum SwingControl {
 #[derive(Debug, Clone, Default)]
 pub struct Termination {
     deadline: Option<Instant>,
-    cancel: Option<Arc<AtomicBool>>,
+    /// Flags from outside, any of which stops the search (the run's, the process's).
+    cancel: Vec<Arc<AtomicBool>>,
 }
 
 impl Termination {
     /// Stops after `budget` of wall time.
     pub fn after(budget: Duration) -> Termination {
         Termination {
-            deadline: Some(Instant::now() + budget),
-            cancel: None,
+            deadline: Instant::now().checked_add(budget),
+            cancel: Vec::new(),
         }
     }
 
     /// Also stops when `flag` is raised.
     pub fn or_cancelled(mut self, flag: Arc<AtomicBool>) -> Termination {
-        self.cancel = Some(flag);
+        self.cancel.push(flag);
         self
     }
 
+    /// Also stops at `deadline` (e.g. the run's `--max-wall`), whichever comes first.
+    pub fn or_at(mut self, deadline: Option<Instant>) -> Termination {
+        self.deadline = match (self.deadline, deadline) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
+        self
+    }
+
+    /// Whether the search must stop now. Cheap (a clock read and an atomic load, tens of
+    /// ns): every search calls it inside its loops, at least once per individual, tree
+    /// extension or path sample batch, so it stops within 10 ms of CPU of the condition.
     pub fn should_stop(&self) -> bool {
         self.deadline.is_some_and(|d| Instant::now() >= d)
-            || self
-                .cancel
-                .as_ref()
-                .is_some_and(|c| c.load(Ordering::Relaxed))
+            || self.cancel.iter().any(|c| c.load(Ordering::Relaxed))
     }
 }
 

@@ -55,6 +55,19 @@ impl ParamValue for bool {
 /// The smallest value a parameter that must be above zero may take.
 pub const ABOVE_ZERO: f64 = 1e-9;
 
+/// rad/s: the slowest mean joint speed a planner may execute its paths at (a 3 rad swing
+/// then takes 5 minutes). Slower paths only stretch the run past any duration, and every
+/// path sample is work the search pays for.
+pub const MIN_EXEC_SPEED: f64 = 0.01;
+
+/// rad: the finest joint step a tree extension or an edge check may take (a link point 0.3 m
+/// from the joint moves 0.3 mm). Finer steps add work, not safety.
+pub const MIN_JOINT_RESOLUTION: f64 = 1e-3;
+
+/// s: the finest interval a spline is checked at (a worm at its 1 rad/s limit moves 1 mrad
+/// between checks). Finer checks add work, not safety.
+pub const MIN_CHECK_DT: f64 = 1e-3;
+
 /// Declares a planner's parameter struct: every field with its doc, type, default and
 /// range (`name: type = default, from low, to high;`). It makes the struct (strict serde, every
 /// field optional), `Default`, `check()` (every value in its range) and `declared()` (the

@@ -20,7 +20,7 @@ use super::{
 use crate::kin;
 use crate::kin::check::KnownObstacle;
 use crate::model::RobotModel;
-use crate::plan::param::{declare_params, ABOVE_ZERO};
+use crate::plan::param::{declare_params, MIN_EXEC_SPEED, MIN_JOINT_RESOLUTION};
 use crate::scenario::limits;
 use nalgebra::{Isometry3, Point3};
 use rand::{Rng, SeedableRng};
@@ -31,15 +31,15 @@ declare_params! {
         /// Tree extensions before the search gives up.
         max_iterations: usize = 20_000, from 1, to limits::RRT_ITERATIONS;
         /// rad: the largest joint step of one extension.
-        step: f64 = 0.1, from ABOVE_ZERO, to 10.0;
+        step: f64 = 0.1, from MIN_JOINT_RESOLUTION, to 10.0;
         /// rad: edges are checked at this joint resolution.
-        resolution: f64 = 0.02, from ABOVE_ZERO, to 10.0;
+        resolution: f64 = 0.02, from MIN_JOINT_RESOLUTION, to 10.0;
         /// Random shortcut attempts on the found path.
         shortcut_iterations: usize = 200, from 0, to limits::RRT_ITERATIONS;
         /// m the limb keeps from every known obstacle.
         clearance: f64 = 0.01, from 0.0, to 1.0;
         /// rad/s: peak joint speed of the executed path (as Method A).
-        exec_speed: f64 = 0.25, from ABOVE_ZERO, to 10.0;
+        exec_speed: f64 = 0.25, from MIN_EXEC_SPEED, to 10.0;
     }
 }
 
@@ -135,8 +135,8 @@ pub fn rrt_connect(
         nodes: vec![(goal, 0)],
     };
     let mut a_is_start = true;
-    for it in 0..p.max_iterations {
-        if it % 64 == 0 && term.should_stop() {
+    for _ in 0..p.max_iterations {
+        if term.should_stop() {
             return None;
         }
         let sample: Q = std::array::from_fn(|k| rng.random_range(bounds.0[k]..=bounds.1[k]));
@@ -168,16 +168,17 @@ pub fn no_path(p: &RrtParams, term: &Termination) -> String {
 }
 
 /// Random shortcutting: join two random points of the path by a straight edge whenever
-/// that edge is valid.
+/// that edge is valid; it ends early (with the path shortened so far) when `term` says.
 pub fn shortcut(
     mut path: Vec<Q>,
     iterations: usize,
     resolution: f64,
     valid: &dyn Fn(&Q) -> bool,
     rng: &mut ChaCha8Rng,
+    term: &Termination,
 ) -> Vec<Q> {
     for _ in 0..iterations {
-        if path.len() < 3 {
+        if path.len() < 3 || term.should_stop() {
             break;
         }
         let i = rng.random_range(0..path.len() - 2);
@@ -319,6 +320,7 @@ impl RrtConnect {
             p.resolution,
             &valid,
             &mut self.rng,
+            term,
         ))
     }
 }
@@ -443,7 +445,7 @@ mod tests {
             assert!(edge_valid(&w[0], &w[1], 0.01, &valid));
         }
         let before = path_length(&path);
-        let short = shortcut(path, 200, 0.01, &valid, &mut rng);
+        let short = shortcut(path, 200, 0.01, &valid, &mut rng, &Termination::default());
         for w in short.windows(2) {
             assert!(edge_valid(&w[0], &w[1], 0.01, &valid));
         }

@@ -41,6 +41,10 @@ pub struct RunOptions {
     pub progress: bool,
     /// Set from outside (e.g. a signal handler) to stop the run early.
     pub stop: Option<Arc<AtomicBool>>,
+    /// The process's stop flag (SIGINT/SIGTERM), when `stop` only follows it at each
+    /// control tick (a log sink's flag): searches inside a tick watch it directly, so a
+    /// signal stops a long search within milliseconds.
+    pub interrupt: Option<Arc<AtomicBool>>,
     /// Wall-clock limit (s): a run still going then ends with the verdict `timeout`.
     pub max_wall: Option<f64>,
     /// Obstacles an operator drops into the running world (a live view's client): taken
@@ -92,6 +96,8 @@ pub struct RunState<'m> {
     /// The scenario's disturbances: link, first and last physics step (the force is on
     /// from the first step to before the last).
     disturbances: Vec<(usize, u64, u64)>,
+    /// When `--max-wall` runs out: every search stops then too.
+    wall_deadline: Option<std::time::Instant>,
 }
 
 /// Why a run ends before its duration.
@@ -138,6 +144,10 @@ pub fn run_observed(
         Ok(s) => s,
         Err(why) => return RunState::refused(model, sc, seed, why, wall),
     };
+    state.wall_deadline = opts
+        .max_wall
+        .and_then(|m| std::time::Duration::try_from_secs_f64(m).ok())
+        .and_then(|m| wall.checked_add(m));
     let control_every = (1.0 / (state.sc.sim.dt * state.sc.sim.control_rate)).round() as u64;
     let total_steps = (state.sc.duration / state.sc.sim.dt).round() as u64;
     let mut last_progress = 0u64;
@@ -241,6 +251,7 @@ impl<'m> RunState<'m> {
             stopped: None,
             up,
             disturbances,
+            wall_deadline: None,
         })
     }
 
@@ -289,10 +300,10 @@ impl<'m> RunState<'m> {
                 return Some(Stop::TaskHeld);
             }
         }
-        if opts
-            .stop
-            .as_ref()
-            .is_some_and(|f| f.load(Ordering::Relaxed))
+        if [&opts.stop, &opts.interrupt]
+            .into_iter()
+            .flatten()
+            .any(|f| f.load(Ordering::Relaxed))
         {
             return Some(Stop::Early(Status::Interrupted));
         }

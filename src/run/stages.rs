@@ -133,10 +133,14 @@ impl RunState<'_> {
             up: self.up,
         };
         let budget = self.sc.task.plan_budget;
-        let stop = opts.stop.clone().unwrap_or_default();
+        let deadline = self.wall_deadline;
         let termination = || {
-            Termination::after(std::time::Duration::from_secs_f64(budget))
-                .or_cancelled(stop.clone())
+            let mut t =
+                Termination::after(std::time::Duration::from_secs_f64(budget)).or_at(deadline);
+            for f in [&opts.stop, &opts.interrupt].into_iter().flatten() {
+                t = t.or_cancelled(f.clone());
+            }
+            t
         };
         if self.must_solve() {
             let first = self.planned_for.is_none();

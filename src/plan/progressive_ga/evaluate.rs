@@ -200,6 +200,7 @@ impl<'a> Evaluator<'a> {
                 'links: for (li, shape, local) in &self.checked {
                     let pose = kin::convert::pose_to_glam(&(poses[*li] * local));
                     for (os, op) in &self.obstacles {
+                        kin::work::distances(1);
                         match self.clearance {
                             None => {
                                 if parry3d::query::intersection_test(

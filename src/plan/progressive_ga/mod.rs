@@ -27,6 +27,7 @@ pub use params::{GaParams, VsParams};
 pub use planner::{sign_changes, ProgressiveGa};
 
 use super::ga::{self, Adaptive, Individual};
+use super::Termination;
 use crate::kin::check::KnownObstacle;
 use crate::model::RobotModel;
 use nalgebra::Isometry3;
@@ -108,6 +109,8 @@ pub struct PhasePlan {
     pub revisits: usize,
     /// Individuals evaluated: never more than population × (generations + 1).
     pub evaluations: usize,
+    /// The termination condition stopped the phase before its budget was spent.
+    pub stopped: bool,
 }
 
 /// Searches one phase of the plain progressive GA: from `q_all` (the active joints of the
@@ -121,12 +124,25 @@ pub fn plan_phase(
     phase: usize,
     rng: &mut ChaCha8Rng,
 ) -> PhasePlan {
-    plan_phase_with(model, task, p, None, &[], false, base, q_all, phase, rng)
+    let unbounded = Termination::default();
+    plan_phase_with(
+        model,
+        task,
+        p,
+        None,
+        &[],
+        false,
+        base,
+        q_all,
+        phase,
+        rng,
+        &unbounded,
+    )
 }
 
-/// One phase of either GA with the known `obstacles`. `vs = None`: the plain progressive
-/// GA (eq. 4, no rules); `Some`: the variable-structure GA. `oscillating`: test (a) fired
-/// before this phase.
+/// One phase of either GA with the known `obstacles`, under `term`. `vs = None`: the plain
+/// progressive GA (eq. 4, no rules); `Some`: the variable-structure GA. `oscillating`: test
+/// (a) fired before this phase.
 #[allow(clippy::too_many_arguments)]
 pub fn plan_phase_with(
     model: &RobotModel,
@@ -139,13 +155,14 @@ pub fn plan_phase_with(
     q_all: &[f64],
     phase: usize,
     rng: &mut ChaCha8Rng,
+    term: &Termination,
 ) -> PhasePlan {
     let ctx = PhaseContext {
         obstacles,
         sign_oscillating: oscillating,
         visited: &[],
     };
-    plan_phase_ctx(
+    plan_phase_until(
         model,
         task,
         p,
@@ -156,6 +173,7 @@ pub fn plan_phase_with(
         q_all,
         phase,
         rng,
+        term,
     )
 }
 
@@ -180,6 +198,38 @@ pub fn plan_phase_ctx(
     phase: usize,
     rng: &mut ChaCha8Rng,
 ) -> PhasePlan {
+    let unbounded = Termination::default();
+    plan_phase_until(
+        model, task, p, vs, detect, ctx, base, q_all, phase, rng, &unbounded,
+    )
+}
+
+/// [`plan_phase_ctx`] under `term`, checked before every individual's evaluation: a phase
+/// that must stop returns the fittest valid individual evaluated so far
+/// ([`PhasePlan::stopped`]).
+#[allow(clippy::too_many_arguments)]
+pub fn plan_phase_until(
+    model: &RobotModel,
+    task: &ReachTask,
+    p: &GaParams,
+    vs: Option<&VsParams>,
+    detect: &VsParams,
+    ctx: &PhaseContext,
+    base: &Isometry3<f64>,
+    q_all: &[f64],
+    phase: usize,
+    rng: &mut ChaCha8Rng,
+    term: &Termination,
+) -> PhasePlan {
+    let stopped = std::cell::Cell::new(false);
+    // An individual left unevaluated when the search stops: aborted, fitness 0.
+    let evaluate = |ev: &mut Evaluator, genes: &[i8]| -> Option<Eval> {
+        if stopped.get() || term.should_stop() {
+            stopped.set(true);
+            return None;
+        }
+        Some(ev.eval(genes))
+    };
     let test = vs.unwrap_or(detect);
     let eq5 = vs.filter(|v| v.fitness_eq5);
     let mut ev = Evaluator::new(
@@ -208,11 +258,11 @@ pub fn plan_phase_ctx(
             let pop = (0..n)
                 .map(|_| {
                     let genes: Vec<i8> = (0..n_genes).map(|_| allele(rng)).collect();
-                    let e = ev.eval(&genes);
-                    meta.push((e.valid(), e.end));
+                    let e = evaluate(ev, &genes);
+                    meta.push(e.as_ref().map_or((false, ev.q0), |e| (e.valid(), e.end)));
                     Individual {
                         genes,
-                        fitness: fitness(&e),
+                        fitness: e.as_ref().map_or(0.0, &fitness),
                     }
                 })
                 .collect();
@@ -247,7 +297,7 @@ pub fn plan_phase_ctx(
     // The phase's evaluation budget (GaParams::generations): the same for every variant.
     let budget = n * (p.generations + 1);
     let mut g = 0;
-    while ev.evaluations + n <= budget {
+    while ev.evaluations + n <= budget && !stopped.get() {
         let mut acted = [false; 4];
         let e = match (ga::best(&pop), elite_slot) {
             (b, Some(s)) if pop[s].fitness >= pop[b].fitness => s,
@@ -319,9 +369,9 @@ pub fn plan_phase_ctx(
         // Step 3 for the new generation.
         let mut next_meta = Vec::with_capacity(n);
         for ind in next.iter_mut() {
-            let e = ev.eval(&ind.genes);
-            next_meta.push((e.valid(), e.end));
-            ind.fitness = fitness(&e);
+            let e = evaluate(&mut ev, &ind.genes);
+            next_meta.push(e.as_ref().map_or((false, ev.q0), |e| (e.valid(), e.end)));
+            ind.fitness = e.as_ref().map_or(0.0, &fitness);
         }
         elite_slot = None;
         if oscillating && on(VsRule::AbandonElitism) {
@@ -392,6 +442,7 @@ pub fn plan_phase_ctx(
             rules: rules_acted,
             revisits,
             evaluations,
+            stopped: stopped.get(),
         };
     }
     PhasePlan {
@@ -401,5 +452,6 @@ pub fn plan_phase_ctx(
         rules: rules_acted,
         revisits,
         evaluations,
+        stopped: stopped.get(),
     }
 }

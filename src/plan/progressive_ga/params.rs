@@ -1,7 +1,7 @@
 //! The parameters of Method A: the GA (`[task.ga]`) and the variable-structure rules
 //! (`[task.vsga]`), each declared once with its default, range and doc.
 
-use crate::plan::param::{declare_params, ABOVE_ZERO};
+use crate::plan::param::{declare_params, ABOVE_ZERO, MIN_EXEC_SPEED};
 use crate::scenario::limits;
 
 declare_params! {
@@ -29,7 +29,7 @@ declare_params! {
         /// rad/s: peak joint speed while a phase's path is executed (a quintic time scaling
         /// over the whole phase, so the limb starts and stops without a jerk: a worm driven
         /// from rest at full speed kicks the body with its whole drive torque)
-        exec_speed: f64 = 0.25, from ABOVE_ZERO, to 10.0;
+        exec_speed: f64 = 0.25, from MIN_EXEC_SPEED, to 10.0;
         /// deg: the smallest ε. Our refinement (the paper's ε → 0, m → ∞): each phase's ε is
         /// the step angle that covers twice the remaining distance in m steps at a 0.2 m
         /// lever, clamped to [min_step_deg, step_deg], so the path lattice gets finer near the

@@ -2,7 +2,7 @@
 //! phase at a time, each carried out by the executor before the next is planned from
 //! where the limb is.
 
-use super::{plan_phase_ctx, GaParams, GenerationStat, PhaseContext, VsParams, VsRule};
+use super::{plan_phase_until, GaParams, GenerationStat, PhaseContext, VsParams, VsRule};
 use crate::kin::check::KnownObstacle;
 use crate::plan::reach::{self, ReachStage, ReachTask};
 use crate::plan::step::{LimbPath, Polyline, Settle, Step, SwingPath};
@@ -161,7 +161,7 @@ impl Planner for ProgressiveGa {
         let from = n.saturating_sub(1 + test.oscillation_window);
         let visited = self.phase_starts[from..n - 1].to_vec();
         let base = problem.plan_base;
-        let plan = plan_phase_ctx(
+        let plan = plan_phase_until(
             model,
             &self.task,
             &self.params,
@@ -176,7 +176,14 @@ impl Planner for ProgressiveGa {
             problem.targets,
             self.phase,
             &mut self.rng,
+            termination,
         );
+        if plan.stopped && plan.path.is_empty() {
+            return Next::Failed(format!(
+                "GA phase {} stopped by its budget with no valid step yet",
+                self.phase
+            ));
+        }
         if sign || plan.revisits > 0 {
             self.oscillations += 1;
             report.events.push(PlanEvent::Oscillation {

@@ -8,7 +8,7 @@ use crate::kin;
 use crate::kin::check::{Checker, Environment};
 use crate::kin::IkFailure;
 use crate::model::{LinkId, RobotModel};
-use crate::plan::GenerationStat;
+use crate::plan::{GenerationStat, Termination};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -383,6 +383,8 @@ pub struct FirstGrade {
     pub generations: Vec<GenerationStat>,
     /// The inner runs (Steps 1–4), one per individual of NEW POPU, in order.
     pub inner: Vec<InnerRun>,
+    /// The termination condition cut the search short.
+    pub stopped: bool,
 }
 
 /// One inner run of the first grade.
@@ -403,8 +405,27 @@ impl FirstGrade {
     }
 }
 
-/// The first-grade GA (Steps 1–6).
+/// The first-grade GA (Steps 1–6), with no budget.
 pub fn first_grade(mp: &MoveProblem, p: &TwoGradeParams, rng: &mut ChaCha8Rng) -> FirstGrade {
+    first_grade_until(mp, p, rng, &Termination::default())
+}
+
+/// The first-grade GA (Steps 1–6) under `term`, checked before every individual's
+/// evaluation: a search that must stop returns what it has ranked so far (at least the
+/// individual that keeps the limb where it is), with [`FirstGrade::stopped`] set.
+pub fn first_grade_until(
+    mp: &MoveProblem,
+    p: &TwoGradeParams,
+    rng: &mut ChaCha8Rng,
+    term: &Termination,
+) -> FirstGrade {
+    let stopped = std::cell::Cell::new(false);
+    let go_on = || {
+        if !stopped.get() && term.should_stop() {
+            stopped.set(true);
+        }
+        !stopped.get()
+    };
     let n = p.population.max(2);
     let dims = 9;
     let random =
@@ -436,27 +457,31 @@ pub fn first_grade(mp: &MoveProblem, p: &TwoGradeParams, rng: &mut ChaCha8Rng) -
             .collect();
         let mut next = crate::plan::ga::reproduce_proportional(&inds, n, rng);
         crate::plan::ga::crossover_pool(&mut next, p.pc, rng);
-        let mut fresh: Vec<(Vec<f64>, Objective)> = next
-            .into_iter()
-            .map(|ind| {
-                let mut g = ind.genes;
-                for x in g.iter_mut() {
-                    if rng.random_bool(p.pm) {
-                        *x = (*x + sigma * normal(rng)).clamp(0.0, 1.0);
-                    }
+        let mut fresh: Vec<(Vec<f64>, Objective)> = Vec::with_capacity(n);
+        for ind in next {
+            if !go_on() {
+                break;
+            }
+            let mut g = ind.genes;
+            for x in g.iter_mut() {
+                if rng.random_bool(p.pm) {
+                    *x = (*x + sigma * normal(rng)).clamp(0.0, 1.0);
                 }
-                let o = mp.eval_genes(p, &g);
-                (g, o)
-            })
-            .collect();
-        // Elitist model: the best so far replaces the worst of the new generation.
+            }
+            let o = mp.eval_genes(p, &g);
+            fresh.push((g, o));
+        }
+        // Elitist model: the best so far replaces the worst of the new generation (a
+        // generation cut short by the budget keeps it beside what it evaluated).
         let worst = fresh
             .iter()
             .enumerate()
             .min_by(|a, b| a.1 .1.fitness.total_cmp(&b.1 .1.fitness))
-            .map(|(i, _)| i)
-            .unwrap_or(0);
-        fresh[worst] = elite;
+            .map(|(i, _)| i);
+        match worst {
+            Some(w) if fresh.len() == n => fresh[w] = elite,
+            _ => fresh.push(elite),
+        }
         *pop = fresh;
         let f: Vec<f64> = pop.iter().map(|x| x.1.fitness).collect();
         stats.push(GenerationStat {
@@ -479,22 +504,25 @@ pub fn first_grade(mp: &MoveProblem, p: &TwoGradeParams, rng: &mut ChaCha8Rng) -
     } else {
         p.generations.saturating_sub(p.final_generations)
     };
-    while new_popu.len() < p.new_popu.max(1) && used < inner_budget {
-        // Step 1: a random POPU (one individual keeps the limb where it is).
-        let mut pop: Vec<(Vec<f64>, Objective)> = (0..n)
-            .map(|i| {
-                let mut g = random(rng);
-                if i == 0 {
-                    g[..6].iter_mut().for_each(|x| *x = 0.5);
-                    g[6..].copy_from_slice(&start_joints);
-                }
-                let o = mp.eval_genes(p, &g);
-                (g, o)
-            })
-            .collect();
+    while new_popu.len() < p.new_popu.max(1) && used < inner_budget && (run == 0 || go_on()) {
+        // Step 1: a random POPU (one individual keeps the limb where it is; it is
+        // evaluated even when the budget has run out, so there is always a best so far).
+        let mut pop: Vec<(Vec<f64>, Objective)> = Vec::with_capacity(n);
+        for i in 0..n {
+            if i > 0 && !go_on() {
+                break;
+            }
+            let mut g = random(rng);
+            if i == 0 {
+                g[..6].iter_mut().for_each(|x| *x = 0.5);
+                g[6..].copy_from_slice(&start_joints);
+            }
+            let o = mp.eval_genes(p, &g);
+            pop.push((g, o));
+        }
         let mut precise = false;
         let mut generations = 0;
-        while generations < p.inner_generations.max(1) && used < inner_budget {
+        while generations < p.inner_generations.max(1) && used < inner_budget && go_on() {
             evolve(&mut pop, rng, &mut stats, run, used, p.mutation_sigma);
             used += 1;
             generations += 1;
@@ -514,7 +542,7 @@ pub fn first_grade(mp: &MoveProblem, p: &TwoGradeParams, rng: &mut ChaCha8Rng) -
     }
     // Step 5: NEW POPU seeds the final GA, filled up by its own offspring.
     let mut pop = new_popu.clone();
-    while pop.len() < n {
+    while pop.len() < n && go_on() {
         let a = &new_popu[rng.random_range(0..new_popu.len())].0;
         let b = &new_popu[rng.random_range(0..new_popu.len())].0;
         let cut = rng.random_range(1..dims);
@@ -534,7 +562,7 @@ pub fn first_grade(mp: &MoveProblem, p: &TwoGradeParams, rng: &mut ChaCha8Rng) -
     } else {
         p.generations.max(used + p.final_generations)
     };
-    while used < total {
+    while used < total && go_on() {
         evolve(
             &mut pop,
             rng,
@@ -551,6 +579,7 @@ pub fn first_grade(mp: &MoveProblem, p: &TwoGradeParams, rng: &mut ChaCha8Rng) -
         ranked: pop,
         generations: stats,
         inner,
+        stopped: stopped.get(),
     }
 }
 

@@ -43,7 +43,9 @@ mod swing;
 mod threats;
 use threats::{positions, Threats};
 
-pub use first_grade::{first_grade, hold, two_cup_peel, FirstGrade, MoveProblem, StanceCup};
+pub use first_grade::{
+    first_grade, first_grade_until, hold, two_cup_peel, FirstGrade, MoveProblem, StanceCup,
+};
 pub use motion::MovePlan;
 pub use objective::{Invalid, Objective};
 pub use params::{ClimbMove, TwoGradeParams};
@@ -239,10 +241,10 @@ impl TwoGrade {
         let mut inner_runs = 0;
         for attempt in 0..p.attempts.max(1) {
             if termination.should_stop() {
-                why.push("the planning budget ran out".to_string());
+                why.push(motion::BUDGET_RAN_OUT.to_string());
                 break;
             }
-            let mut fg = first_grade(&mp, &p, &mut self.rng);
+            let mut fg = first_grade_until(&mp, &p, &mut self.rng, termination);
             for g in fg.generations.iter_mut() {
                 g.phase += attempt * 1000;
             }
@@ -253,7 +255,11 @@ impl TwoGrade {
                 .extend(fg.generations.iter().cloned().map(Telemetry::Generation));
             self.history.extend(fg.generations);
             for (_, o) in &fg.ranked {
-                match mp.plan(&p, o) {
+                if termination.should_stop() {
+                    why.push(motion::BUDGET_RAN_OUT.to_string());
+                    break;
+                }
+                match mp.plan_until(&p, o, termination) {
                     Ok(plan) => {
                         chosen = Some(plan);
                         break;

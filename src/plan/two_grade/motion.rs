@@ -12,6 +12,7 @@ use crate::kin::convert::{pose_to_glam, vec_to_glam};
 use crate::model::RobotModel;
 use crate::plan::spline::CubicSpline;
 use crate::plan::step::Blend;
+use crate::plan::Termination;
 use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 
 /// A move's motion, planned: the objective, the limb's spline and the knots' labels.
@@ -75,6 +76,16 @@ impl MoveProblem<'_> {
 
     /// Builds and checks the spline to an objective; Err says why it cannot be used.
     pub fn plan(&self, p: &TwoGradeParams, o: &Objective) -> Result<MovePlan, String> {
+        self.plan_until(p, o, &Termination::default())
+    }
+
+    /// [`MoveProblem::plan`] under `term`, checked at every path sample.
+    pub fn plan_until(
+        &self,
+        p: &TwoGradeParams,
+        o: &Objective,
+        term: &Termination,
+    ) -> Result<MovePlan, String> {
         if let Some(why) = o.invalid.first() {
             return Err(why.to_string());
         }
@@ -122,6 +133,9 @@ impl MoveProblem<'_> {
         let mut cup_path = Vec::new();
         let steps = (spline.duration() / p.check_dt).ceil() as usize;
         for i in 0..=steps {
+            if term.should_stop() {
+                return Err(BUDGET_RAN_OUT.into());
+            }
             let t = spline.duration() * i as f64 / steps.max(1) as f64;
             let s = spline.at(t);
             for k in 0..3 {
@@ -192,6 +206,7 @@ pub fn limb_clearance(
         }
         let c = vec_to_glam(&(poses[s.link] * Point3::from(s.center)).coords);
         for o in obstacles {
+            kin::work::distances(1);
             let pr = o.shape.project_point(&pose_to_glam(&o.pose), c, true);
             let d = (pr.point - c).length() as f64;
             let gap = if pr.is_inside { -d } else { d } - s.radius;
@@ -227,6 +242,9 @@ pub fn path_clearance(
     }
     best
 }
+
+/// Why a search gave up when its termination condition stopped it.
+pub const BUDGET_RAN_OUT: &str = "the planning budget ran out";
 
 /// Samples of the rest of a path where [`path_clearance`] checks it.
 pub const PATH_SAMPLES: usize = 24;

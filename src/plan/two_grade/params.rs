@@ -1,7 +1,7 @@
 //! The two-grade planner's parameters (scenario `[task.two_grade]`), each with its
 //! default; the README's "Method B" section says why each default is what it is.
 
-use crate::plan::param::{declare_params, ABOVE_ZERO};
+use crate::plan::param::{declare_params, ABOVE_ZERO, MIN_CHECK_DT, MIN_EXEC_SPEED};
 use crate::scenario::limits;
 use nalgebra::Vector3;
 declare_params! {
@@ -86,14 +86,14 @@ declare_params! {
         standoff: f64 = 0.002, from 0.0, to 10.0;
         /// rad/s: mean joint speed along the spline (the worms do 1 rad/s; fast limb motion
         /// peels the two holding cups).
-        exec_speed: f64 = 0.15, from ABOVE_ZERO, to 10.0;
+        exec_speed: f64 = 0.15, from MIN_EXEC_SPEED, to 10.0;
         /// m/s and rad/s: mean body speed and turn rate of a weight shift, which lasts at
         /// least `min_shift` s.
         body_speed: f64 = 0.015, from ABOVE_ZERO, to 10.0;
         body_turn_speed: f64 = 0.1, from ABOVE_ZERO, to 10.0;
         min_shift: f64 = 1.0, from 0.0, to 3600.0;
         /// s: the spline is checked at this interval.
-        check_dt: f64 = 0.05, from ABOVE_ZERO, to 60.0;
+        check_dt: f64 = 0.05, from MIN_CHECK_DT, to 60.0;
         /// s after arming before the cup creeps toward the surface at `creep_speed` (m/s), at
         /// most `max_press` (m) past the plane, until the vacuum catches it.
         creep_after: f64 = 0.4, from 0.0, to 3600.0;
