@@ -131,6 +131,11 @@ pub struct Metrics {
     pub peak_cup_loads: Vec<(String, f64, f64, f64)>,
     /// s of simulated time run
     pub sim_time: f64,
+    /// s of simulated time the planning clock charged: the median and the largest over the
+    /// run's planner calls that did work, and how many there were.
+    pub planning_latency_p50: f64,
+    pub planning_latency_max: f64,
+    pub planning_calls: usize,
 }
 
 /// Judges `m` against `c`. `diverged` and `stopped` end the run as failures regardless.

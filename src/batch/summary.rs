@@ -228,6 +228,26 @@ pub fn report(all: &[RunLine]) -> String {
         1e3,
         lines.iter().filter_map(|l| l.min_clearance).collect(),
     );
+    dist(
+        &mut s,
+        "planning latency, median of each run",
+        "ms",
+        1e3,
+        lines
+            .iter()
+            .filter_map(|l| l.planning_latency.map(|p| p[0]))
+            .collect(),
+    );
+    dist(
+        &mut s,
+        "planning latency, largest of each run",
+        "ms",
+        1e3,
+        lines
+            .iter()
+            .filter_map(|l| l.planning_latency.map(|p| p[1]))
+            .collect(),
+    );
     let logs: Vec<&str> = lines.iter().filter_map(|l| l.log.as_deref()).collect();
     if !logs.is_empty() {
         let _ = writeln!(s, "  logs: {}", logs.join(" "));

@@ -62,6 +62,11 @@ pub struct RunLine {
     pub time_to_goal: Option<f64>,
     /// m, smallest robot–obstacle clearance (None: no obstacle appeared).
     pub min_clearance: Option<f64>,
+    /// s of simulated time the planning clock charged a planner call: median and largest
+    /// (None: no call did work). Under `[planning] clock = "measured"` these vary from
+    /// run to run.
+    #[serde(default)]
+    pub planning_latency: Option<[f64; 2]>,
     pub log: Option<String>,
     /// Why the run's log could not be written (the run was stopped there).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -257,6 +262,7 @@ pub fn run_one(
             sim_time: 0.0,
             time_to_goal: None,
             min_clearance: None,
+            planning_latency: None,
             log: None,
             log_error,
             inputs: Some(inputs.to_string()),
@@ -279,6 +285,10 @@ pub fn run_one(
         sim_time: r.metrics.sim_time,
         time_to_goal: r.metrics.task_time.filter(|_| r.metrics.task_complete),
         min_clearance: Some(r.metrics.min_clearance).filter(|c| c.is_finite()),
+        planning_latency: (r.metrics.planning_calls > 0).then_some([
+            r.metrics.planning_latency_p50,
+            r.metrics.planning_latency_max,
+        ]),
         log,
         log_error,
         inputs: Some(inputs.to_string()),

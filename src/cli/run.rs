@@ -140,6 +140,16 @@ pub fn run(args: &RunArgs) -> u8 {
     for (limb, pull, shear, peel) in &r.metrics.peak_cup_loads {
         out.line(&format!("  cup {limb} peak load while held: pull {pull:.1} N, shear {shear:.1} N, peel {peel:.2} N·m"));
     }
+    if r.metrics.planning_calls > 0 {
+        out.line(&format!(
+            "  planning ({} clock, cpu_factor {}): {} calls, latency median {:.1} ms, max {:.1} ms",
+            sc.planning.clock.name(),
+            sc.planning.cpu_factor,
+            r.metrics.planning_calls,
+            r.metrics.planning_latency_p50 * 1e3,
+            r.metrics.planning_latency_max * 1e3
+        ));
+    }
     out.line(&format!(
         "  simulated {:.3} s in {:.2} s wall ({:.1}x real time)",
         r.metrics.sim_time,

@@ -18,11 +18,18 @@ pub struct Work {
     pub ik: u64,
     /// Validity checks of a posed robot ([`crate::kin::check::Checker::check_poses`]).
     pub checks: u64,
-    /// Shape-to-shape and point-to-shape distance queries (the checker's, the
-    /// compliance's contact spheres, the GA's obstacle term).
+    /// Shape-to-shape distance or intersection queries (the checker's, the GA's obstacle
+    /// term).
     pub distances: u64,
-    /// Fuzzy inferences of the second grade (one per joint correction).
+    /// Point-to-shape projections (a contact sphere's centre onto an obstacle: the
+    /// compliance's loads and the sphere clearance of a path).
+    pub projections: u64,
+    /// Fuzzy inferences of the second grade.
     pub inferences: u64,
+    /// Candidates a GA evaluated: a progressive-GA individual (its steps walked), a
+    /// first-grade objective (its stance IK, balance and checks): the bookkeeping around
+    /// the counted geometry.
+    pub evaluations: u64,
 }
 
 impl Work {
@@ -33,7 +40,9 @@ impl Work {
             ik: self.ik - earlier.ik,
             checks: self.checks - earlier.checks,
             distances: self.distances - earlier.distances,
+            projections: self.projections - earlier.projections,
             inferences: self.inferences - earlier.inferences,
+            evaluations: self.evaluations - earlier.evaluations,
         }
     }
 
@@ -43,38 +52,55 @@ impl Work {
     }
 }
 
-/// What each counted operation costs the robot's computer (s), at `cpu_factor` 1.
+/// What each counted operation costs the robot's computer (s), at `cpu_factor` 1, and what
+/// a planner call that did any counted work costs besides (`per_call`: its own
+/// bookkeeping, threat prediction, spline building).
 ///
-/// Calibrated on this project's 2-core machine from the criterion benchmarks of the
-/// operations themselves (`cargo bench --bench kinematics -- work/`), medians, December
-/// 2026; `docs/results/2026-12-22-planning-clock.md` has the figures and the check of the
-/// model against measured search times.
+/// Calibrated on this project's 2-core machine, 2026-12-22, in thread CPU time (so a
+/// loaded machine measures the same): a non-negative least-squares fit, each call weighted
+/// by 1/its time, of 399 planner calls of 20 µs or more (11 scenario × planner runs at seed
+/// 1, `examples/planning_clock.rs`) to their counted work; the fuzzy inference, too rare in
+/// those runs to be fitted, from its criterion benchmark (`cargo bench --bench work`). On
+/// the same runs at seed 2, which the fit did not see, modelled / measured per call: median
+/// 0.95, p10 0.61, p90 1.23 (`docs/results/2026-12-22-planning-clock.md`).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct WorkCosts {
+    pub per_call: f64,
     pub forward: f64,
     pub ik: f64,
     pub checks: f64,
     pub distances: f64,
+    pub projections: f64,
     pub inferences: f64,
+    pub evaluations: f64,
 }
 
 impl WorkCosts {
     /// The calibrated table.
     pub const CALIBRATED: WorkCosts = WorkCosts {
-        forward: 1.0e-6,
-        ik: 0.5e-6,
-        checks: 2.0e-6,
-        distances: 0.5e-6,
-        inferences: 2.0e-6,
+        per_call: 20.05e-6,
+        forward: 0.659e-6,
+        ik: 0.314e-6,
+        checks: 1.385e-6,
+        distances: 0.128e-6,
+        projections: 0.083e-6,
+        inferences: 4.45e-6,
+        evaluations: 1.765e-6,
     };
 
-    /// s of computing `w` takes.
+    /// s of computing `w` takes (nothing when nothing was counted).
     pub fn seconds(&self, w: &Work) -> f64 {
-        w.forward as f64 * self.forward
+        if w.is_empty() {
+            return 0.0;
+        }
+        self.per_call
+            + w.forward as f64 * self.forward
             + w.ik as f64 * self.ik
             + w.checks as f64 * self.checks
             + w.distances as f64 * self.distances
+            + w.projections as f64 * self.projections
             + w.inferences as f64 * self.inferences
+            + w.evaluations as f64 * self.evaluations
     }
 }
 
@@ -84,7 +110,9 @@ thread_local! {
         ik: 0,
         checks: 0,
         distances: 0,
+        projections: 0,
         inferences: 0,
+        evaluations: 0,
     }) };
 }
 
@@ -121,7 +149,31 @@ pub fn distances(n: u64) {
     add(|w| w.distances += n);
 }
 
+/// Counts `n` point projections.
+pub fn projections(n: u64) {
+    add(|w| w.projections += n);
+}
+
+/// Counts one GA candidate's evaluation.
+pub fn evaluation() {
+    add(|w| w.evaluations += 1);
+}
+
 /// Counts one fuzzy inference.
 pub fn inference() {
     add(|w| w.inferences += 1);
+}
+
+/// s of CPU time this thread has used.
+pub fn thread_cpu() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec through a valid pointer; a failure leaves
+    // it zeroed (then the measured clock charges nothing).
+    unsafe {
+        libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts);
+    }
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }

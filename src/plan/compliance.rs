@@ -483,7 +483,7 @@ impl Compliance {
                 for &i in list {
                     let s = &model.contact_spheres[i];
                     let c = centre(i);
-                    crate::kin::work::distances(1);
+                    crate::kin::work::projections(1);
                     let proj = o.shape.project_point(
                         &crate::kin::convert::pose_to_glam(&o.pose),
                         crate::kin::convert::vec_to_glam(&c),

@@ -243,6 +243,29 @@ impl std::fmt::Display for PlanEvent {
     }
 }
 
+/// Which planner method a planning call was.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CallKind {
+    Solve,
+    Next,
+    Swing,
+}
+
+/// One planner call, as the planning clock charged it (`/planner/calls`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PlanningCall {
+    pub kind: CallKind,
+    /// s of simulated time when the call was made.
+    pub start: f64,
+    /// s of simulated time it was charged (0 under the free clock).
+    pub latency: f64,
+    /// s of the thread's CPU time it took on this machine.
+    pub cpu: f64,
+    /// What it counted.
+    pub work: crate::kin::work::Work,
+}
+
 /// What a planner hands the recorder besides events.
 #[derive(Debug, Clone)]
 pub enum Telemetry {
@@ -254,4 +277,6 @@ pub enum Telemetry {
     Objective(Objective),
     /// Method B: the second grade's inputs, fired rules and outputs (`/compliance`).
     Compliance(ComplianceTick),
+    /// A planner call the planning clock charged (`/planner/calls`; added by the runner).
+    PlanningCall(PlanningCall),
 }

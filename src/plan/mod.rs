@@ -19,7 +19,7 @@ pub mod step;
 pub mod two_grade;
 
 pub use crate::world::CupMode;
-pub use event::{ClimbPhase, PlanEvent, Telemetry};
+pub use event::{CallKind, ClimbPhase, PlanEvent, PlanningCall, Telemetry};
 
 use crate::kin::check::{Checker, Environment, KnownObstacle};
 use crate::model::RobotModel;

@@ -141,6 +141,35 @@ pub struct PlannerProgress {
     pub rules: Vec<String>,
 }
 
+/// Which planner method a planning call was (`/planner/calls`).
+#[derive(Debug, Clone, Copy, Encode)]
+pub enum CallKind {
+    Solve,
+    Next,
+    Swing,
+}
+
+/// One planner call as the planning clock charged it, on `/planner/calls`: when it was
+/// made, the simulated time it took and the work it counted.
+#[derive(Debug, Clone, Encode)]
+pub struct PlanningCall {
+    pub timestamp: Timestamp,
+    pub kind: CallKind,
+    /// s of simulated time charged (0 under the free clock).
+    pub latency: f64,
+    /// s of CPU time it took on the machine that ran the bench.
+    pub cpu: f64,
+    /// Counted work: forward kinematics, leg IK, validity checks, distance queries, point
+    /// projections, fuzzy inferences, GA candidate evaluations.
+    pub forward: u64,
+    pub ik: u64,
+    pub checks: u64,
+    pub distances: u64,
+    pub projections: u64,
+    pub inferences: u64,
+    pub evaluations: u64,
+}
+
 #[derive(Debug, Clone, Encode)]
 pub struct FiredRule {
     pub rule: String,

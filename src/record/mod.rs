@@ -52,6 +52,7 @@ pub mod topic {
     pub const PLAN: &str = "/plan";
     pub const CUP_PATH: &str = "/plan/cup_path";
     pub const PLANNER: &str = "/planner";
+    pub const PLANNING_CALLS: &str = "/planner/calls";
     pub const COMPLIANCE: &str = "/compliance";
     pub const OBJECTIVE: &str = "/plan/objective";
     pub const VERDICT: &str = "/verdict";
@@ -69,6 +70,7 @@ struct Channels {
     plan: Channel<PosesInFrame>,
     cup_path: Channel<PosesInFrame>,
     planner: Channel<PlannerProgress>,
+    planning_calls: Channel<messages::PlanningCall>,
     compliance: Channel<Compliance>,
     objective: Channel<Objective>,
     verdict: Channel<messages::Verdict>,
@@ -87,6 +89,7 @@ impl Channels {
             plan: ctx.channel_builder(topic::PLAN).build(),
             cup_path: ctx.channel_builder(topic::CUP_PATH).build(),
             planner: ctx.channel_builder(topic::PLANNER).build(),
+            planning_calls: ctx.channel_builder(topic::PLANNING_CALLS).build(),
             compliance: ctx.channel_builder(topic::COMPLIANCE).build(),
             objective: ctx.channel_builder(topic::OBJECTIVE).build(),
             verdict: ctx.channel_builder(topic::VERDICT).build(),
@@ -355,6 +358,26 @@ impl Recorder {
                         dq: c.dq,
                     },
                     ns,
+                ),
+                Telemetry::PlanningCall(c) => self.ch.planning_calls.log_with_time(
+                    &messages::PlanningCall {
+                        timestamp: stamp(c.start),
+                        kind: match c.kind {
+                            crate::plan::CallKind::Solve => messages::CallKind::Solve,
+                            crate::plan::CallKind::Next => messages::CallKind::Next,
+                            crate::plan::CallKind::Swing => messages::CallKind::Swing,
+                        },
+                        latency: c.latency,
+                        cpu: c.cpu,
+                        forward: c.work.forward,
+                        ik: c.work.ik,
+                        checks: c.work.checks,
+                        distances: c.work.distances,
+                        projections: c.work.projections,
+                        inferences: c.work.inferences,
+                        evaluations: c.work.evaluations,
+                    },
+                    nanos(c.start),
                 ),
                 Telemetry::Objective(o) => {
                     let r = o.base.rotation.quaternion();

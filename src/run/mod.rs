@@ -4,6 +4,7 @@
 //! (a snapshot, never the physics) → physics (the control period's steps: the schedule,
 //! the queued commands, rapier). A [`RunState`] holds everything a run needs to go on.
 
+mod clock;
 pub mod event;
 mod metrics;
 pub mod observe;
@@ -66,6 +67,8 @@ pub struct RunResult {
     pub steps: u64,
     /// s of wall-clock time
     pub wall_time: f64,
+    /// Every planner call that did work, as the planning clock charged it.
+    pub planning_calls: Vec<crate::plan::PlanningCall>,
 }
 
 /// Runs a loaded scenario on a loaded model.
@@ -98,6 +101,8 @@ pub struct RunState<'m> {
     disturbances: Vec<(usize, u64, u64)>,
     /// When `--max-wall` runs out: every search stops then too.
     wall_deadline: Option<std::time::Instant>,
+    /// What thinking costs in simulated time.
+    clock: clock::Clock,
 }
 
 /// Why a run ends before its duration.
@@ -234,6 +239,7 @@ impl<'m> RunState<'m> {
             drift_limit: sc.task.drift_limit,
             attach_tolerance: sc.task.attach_tolerance,
         };
+        let clock = clock::Clock::new(sc.planning, 1.0 / sc.sim.control_rate);
         Ok(RunState {
             model,
             meter: Meter::new(&sim),
@@ -252,6 +258,7 @@ impl<'m> RunState<'m> {
             up,
             disturbances,
             wall_deadline: None,
+            clock,
         })
     }
 
@@ -284,6 +291,7 @@ impl<'m> RunState<'m> {
             seed,
             steps: 0,
             wall_time: wall.elapsed().as_secs_f64(),
+            planning_calls: Vec::new(),
         }
     }
 
@@ -374,9 +382,12 @@ impl<'m> RunState<'m> {
             None if self.meter.infeasible() => Some(Status::Infeasible),
             s => s,
         };
-        let metrics = self
+        let mut metrics = self
             .meter
             .finish(self.model, &self.sc, &self.sim, &self.events);
+        let calls = self.clock.calls();
+        (metrics.planning_latency_p50, metrics.planning_latency_max) = clock::latency_stats(calls);
+        metrics.planning_calls = calls.len();
         let verdict = judge(
             &self.sc.criteria,
             &metrics,
@@ -393,6 +404,7 @@ impl<'m> RunState<'m> {
             seed,
             steps: self.sim.steps(),
             wall_time: wall.elapsed().as_secs_f64(),
+            planning_calls: self.clock.calls().to_vec(),
         }
     }
 }

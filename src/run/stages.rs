@@ -1,7 +1,9 @@
 //! The stages of a control tick: read the physics, perception, planner and executor,
 //! commands, physics.
 
+use super::clock::Clocked;
 use super::*;
+use crate::plan::Telemetry;
 
 impl RunState<'_> {
     /// Reads the physics once for this tick.
@@ -159,7 +161,12 @@ impl RunState<'_> {
                 plan_base: self.executor.plan_base(&obs),
                 targets: self.executor.targets(&obs),
             };
-            let sol = self.planner.solve(&problem, &termination());
+            let mut clocked = Clocked {
+                inner: self.planner.as_mut(),
+                clock: &mut self.clock,
+                now: t,
+            };
+            let sol = clocked.solve(&problem, &termination());
             self.events.push(Event {
                 time: t,
                 kind: EventKind::Planned {
@@ -195,9 +202,20 @@ impl RunState<'_> {
             plan_base: self.executor.plan_base(&obs),
             targets: &targets,
         };
-        let out = self
+        let mut clocked = Clocked {
+            inner: self.planner.as_mut(),
+            clock: &mut self.clock,
+            now: t,
+        };
+        let mut out = self
             .executor
-            .tick(self.model, &problem, self.planner.as_mut(), &termination);
+            .tick(self.model, &problem, &mut clocked, &termination);
+        out.report.telemetry.extend(
+            self.clock
+                .take_new_calls()
+                .into_iter()
+                .map(Telemetry::PlanningCall),
+        );
         for e in &out.events {
             self.events.push(Event {
                 time: t,

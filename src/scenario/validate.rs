@@ -250,6 +250,7 @@ impl Validator<'_> {
             ));
         }
         self.within("perception.latency", f.perception.latency, 0.0, f.duration)?;
+        self.within("planning.cpu_factor", f.planning.cpu_factor, 0.01, 1000.0)?;
         let p = &f.perception;
         self.within(
             "perception.prediction_horizon",

@@ -152,6 +152,7 @@ impl<'a> Evaluator<'a> {
     /// Walks the path of `genes` (3 per step, each −1, 0 or +1 times ε).
     pub fn eval(&mut self, genes: &[i8]) -> Eval {
         self.evaluations += 1;
+        kin::work::evaluation();
         let model = self.model;
         let mut cur = self.q0;
         let mut e = Eval {

@@ -246,6 +246,7 @@ impl MoveProblem<'_> {
 
     /// eq. 12 (+ our balance term) for a body pose and joint vector.
     pub fn evaluate(&self, p: &TwoGradeParams, base: &Isometry3<f64>, q0: &[f64]) -> Objective {
+        kin::work::evaluation();
         let mut q = q0.to_vec();
         let mut o = Objective {
             base: *base,

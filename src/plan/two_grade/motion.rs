@@ -206,7 +206,7 @@ pub fn limb_clearance(
         }
         let c = vec_to_glam(&(poses[s.link] * Point3::from(s.center)).coords);
         for o in obstacles {
-            kin::work::distances(1);
+            kin::work::projections(1);
             let pr = o.shape.project_point(&pose_to_glam(&o.pose), c, true);
             let d = (pr.point - c).length() as f64;
             let gap = if pr.is_inside { -d } else { d } - s.radius;
