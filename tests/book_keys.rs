@@ -70,6 +70,8 @@ fn actual(sc: &Scenario, path: &str, i: usize) -> Option<toml::Value> {
         "sim.solver_iterations" => Some(V::Integer(sc.sim.solver_iterations as i64)),
         "sim.articulation" => Some(V::String(sc.sim.articulation.name().into())),
         "perception.latency" => f(sc.perception.latency),
+        "planning.clock" => Some(V::String(sc.planning.clock.name().into())),
+        "planning.cpu_factor" => f(sc.planning.cpu_factor),
         "perception.prediction_horizon" => f(sc.perception.prediction_horizon),
         "perception.prediction_samples" => {
             Some(V::Integer(sc.perception.prediction_samples as i64))

@@ -36,6 +36,7 @@ fn channels() -> Vec<Channel> {
         Channel { topic: topic::PLAN, schema: of::<PosesInFrame>(), what: "The body pose the plan intends." },
         Channel { topic: topic::CUP_PATH, schema: of::<PosesInFrame>(), what: "Each newly planned cup path." },
         Channel { topic: topic::PLANNER, schema: of::<PlannerProgress>(), what: "GA planners: per generation the best, mean and worst fitness, Pc, Pm, the variable-structure rules that acted, the phase (two-grade: the first grade's inner run)." },
+        Channel { topic: topic::PLANNING_CALLS, schema: of::<crate::record::messages::PlanningCall>(), what: "The planning clock: every planner call that did work, at its start time: which call (solve, next, swing), the simulated seconds it was charged, the CPU seconds it took on the machine that ran the bench, and its counted work (forward kinematics, leg IK, checks, distance queries, point projections, fuzzy inferences, GA candidate evaluations)." },
         Channel { topic: topic::COMPLIANCE, schema: of::<Compliance>(), what: "Two-grade, second grade on: bar torques T1–T3, forces F1–F3, fired rules and strengths, Δθ3…Δθ7, joint corrections, each control tick." },
         Channel { topic: topic::OBJECTIVE, schema: of::<Objective>(), what: "Two-grade: each objective configuration (body pose, joints, the terms of eq. 12)." },
         Channel { topic: topic::VERDICT, schema: of::<Verdict>(), what: "Once, at the end: the status and every criterion with its measured value." },

@@ -109,6 +109,7 @@ pub fn run(args: &RunArgs) -> u8 {
         seed: args.seed,
         progress: args.progress,
         stop: Some(sink.as_ref().map_or_else(stop_flag, |s| s.stop_flag())),
+        interrupt: Some(stop_flag()),
         max_wall: Some(budget),
         operator,
     };
@@ -144,6 +145,16 @@ pub fn run(args: &RunArgs) -> u8 {
     }
     for (limb, pull, shear, peel) in &r.metrics.peak_cup_loads {
         out.line(&format!("  cup {limb} peak load while held: pull {pull:.1} N, shear {shear:.1} N, peel {peel:.2} N·m"));
+    }
+    if r.metrics.planning_calls > 0 {
+        out.line(&format!(
+            "  planning ({} clock, cpu_factor {}): {} calls, latency median {:.1} ms, max {:.1} ms",
+            sc.planning.clock.name(),
+            sc.planning.cpu_factor,
+            r.metrics.planning_calls,
+            r.metrics.planning_latency_p50 * 1e3,
+            r.metrics.planning_latency_max * 1e3
+        ));
     }
     out.line(&format!(
         "  simulated {:.3} s in {:.2} s wall ({:.1}x real time)",

@@ -25,7 +25,7 @@ pub mod step;
 pub mod two_grade;
 
 pub use crate::world::CupMode;
-pub use event::{ClimbPhase, PlanEvent, Telemetry};
+pub use event::{CallKind, ClimbPhase, PlanEvent, PlanningCall, Telemetry};
 
 use crate::kin::check::{Checker, Environment, KnownObstacle};
 use crate::model::RobotModel;
@@ -224,6 +224,10 @@ pub struct Report {
     pub telemetry: Vec<Telemetry>,
     /// Wall time (s) of a search finished in this call.
     pub plan_time: Option<f64>,
+    /// s the planner says this call's work takes on the calibration machine (a planner in
+    /// another process, whose work the bench cannot count): the modelled planning clock
+    /// charges it × `cpu_factor`, beside any work counted here.
+    pub work_seconds: Option<f64>,
 }
 
 /// The swing the executor is carrying out, as a planner's per-tick corrector sees it: it
@@ -259,30 +263,40 @@ pub enum SwingControl {
 #[derive(Debug, Clone, Default)]
 pub struct Termination {
     deadline: Option<Instant>,
-    cancel: Option<Arc<AtomicBool>>,
+    /// Flags from outside, any of which stops the search (the run's, the process's).
+    cancel: Vec<Arc<AtomicBool>>,
 }
 
 impl Termination {
     /// Stops after `budget` of wall time.
     pub fn after(budget: Duration) -> Termination {
         Termination {
-            deadline: Some(Instant::now() + budget),
-            cancel: None,
+            deadline: Instant::now().checked_add(budget),
+            cancel: Vec::new(),
         }
     }
 
     /// Also stops when `flag` is raised.
     pub fn or_cancelled(mut self, flag: Arc<AtomicBool>) -> Termination {
-        self.cancel = Some(flag);
+        self.cancel.push(flag);
         self
     }
 
+    /// Also stops at `deadline` (e.g. the run's `--max-wall`), whichever comes first.
+    pub fn or_at(mut self, deadline: Option<Instant>) -> Termination {
+        self.deadline = match (self.deadline, deadline) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
+        self
+    }
+
+    /// Whether the search must stop now. Cheap (a clock read and an atomic load, tens of
+    /// ns): every search calls it inside its loops, at least once per individual, tree
+    /// extension or path sample batch, so it stops within 10 ms of CPU of the condition.
     pub fn should_stop(&self) -> bool {
         self.deadline.is_some_and(|d| Instant::now() >= d)
-            || self
-                .cancel
-                .as_ref()
-                .is_some_and(|c| c.load(Ordering::Relaxed))
+            || self.cancel.iter().any(|c| c.load(Ordering::Relaxed))
     }
 }
 

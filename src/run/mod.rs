@@ -4,6 +4,7 @@
 //! (a snapshot, never the physics) → physics (the control period's steps: the schedule,
 //! the queued commands, rapier). A [`RunState`] holds everything a run needs to go on.
 
+mod clock;
 pub mod event;
 pub mod external;
 mod metrics;
@@ -44,6 +45,10 @@ pub struct RunOptions {
     pub progress: bool,
     /// Set from outside (e.g. a signal handler) to stop the run early.
     pub stop: Option<Arc<AtomicBool>>,
+    /// The process's stop flag (SIGINT/SIGTERM), when `stop` only follows it at each
+    /// control tick (a log sink's flag): searches inside a tick watch it directly, so a
+    /// signal stops a long search within milliseconds.
+    pub interrupt: Option<Arc<AtomicBool>>,
     /// Wall-clock limit (s): a run still going then ends with the verdict `timeout`.
     pub max_wall: Option<f64>,
     /// Obstacles an operator drops into the running world (a live view's client): taken
@@ -65,6 +70,8 @@ pub struct RunResult {
     pub steps: u64,
     /// s of wall-clock time
     pub wall_time: f64,
+    /// Every planner call that did work, as the planning clock charged it.
+    pub planning_calls: Vec<crate::plan::PlanningCall>,
 }
 
 /// Runs a loaded scenario on a loaded model.
@@ -97,6 +104,10 @@ pub struct RunState<'m> {
     /// The scenario's disturbances: link, first and last physics step (the force is on
     /// from the first step to before the last).
     disturbances: Vec<(usize, u64, u64)>,
+    /// When `--max-wall` runs out: every search stops then too.
+    wall_deadline: Option<std::time::Instant>,
+    /// What thinking costs in simulated time.
+    clock: clock::Clock,
 }
 
 /// Why a run ends before its duration.
@@ -143,6 +154,10 @@ pub fn run_observed(
         Ok(s) => s,
         Err(why) => return RunState::refused(model, sc, seed, why, wall),
     };
+    state.wall_deadline = opts
+        .max_wall
+        .and_then(|m| std::time::Duration::try_from_secs_f64(m).ok())
+        .and_then(|m| wall.checked_add(m));
     let control_every = (1.0 / (state.sc.sim.dt * state.sc.sim.control_rate)).round() as u64;
     let total_steps = (state.sc.duration / state.sc.sim.dt).round() as u64;
     let mut last_progress = 0u64;
@@ -234,6 +249,7 @@ impl<'m> RunState<'m> {
             drift_limit: sc.task.drift_limit,
             attach_tolerance: sc.task.attach_tolerance,
         };
+        let clock = clock::Clock::new(sc.planning, 1.0 / sc.sim.control_rate);
         Ok(RunState {
             model,
             meter: Meter::new(&sim),
@@ -252,6 +268,8 @@ impl<'m> RunState<'m> {
             fault: None,
             up,
             disturbances,
+            wall_deadline: None,
+            clock,
         })
     }
 
@@ -284,6 +302,7 @@ impl<'m> RunState<'m> {
             seed,
             steps: 0,
             wall_time: wall.elapsed().as_secs_f64(),
+            planning_calls: Vec::new(),
         }
     }
 
@@ -300,10 +319,10 @@ impl<'m> RunState<'m> {
                 return Some(Stop::TaskHeld);
             }
         }
-        if opts
-            .stop
-            .as_ref()
-            .is_some_and(|f| f.load(Ordering::Relaxed))
+        if [&opts.stop, &opts.interrupt]
+            .into_iter()
+            .flatten()
+            .any(|f| f.load(Ordering::Relaxed))
         {
             return Some(Stop::Early(Status::Interrupted));
         }
@@ -403,9 +422,12 @@ impl<'m> RunState<'m> {
             None if self.meter.infeasible() => Some(Status::Infeasible),
             s => s,
         };
-        let metrics = self
+        let mut metrics = self
             .meter
             .finish(self.model, &self.sc, &self.sim, &self.events);
+        let calls = self.clock.calls();
+        (metrics.planning_latency_p50, metrics.planning_latency_max) = clock::latency_stats(calls);
+        metrics.planning_calls = calls.len();
         let mut verdict = judge(
             &self.sc.criteria,
             &metrics,
@@ -425,6 +447,7 @@ impl<'m> RunState<'m> {
             seed,
             steps: self.sim.steps(),
             wall_time: wall.elapsed().as_secs_f64(),
+            planning_calls: self.clock.calls().to_vec(),
         }
     }
 }

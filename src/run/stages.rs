@@ -1,7 +1,9 @@
 //! The stages of a control tick: read the physics, perception, planner and executor,
 //! commands, physics.
 
+use super::clock::Clocked;
 use super::*;
+use crate::plan::Telemetry;
 
 impl RunState<'_> {
     /// Reads the physics once for this tick.
@@ -133,10 +135,14 @@ impl RunState<'_> {
             up: self.up,
         };
         let budget = self.sc.task.plan_budget;
-        let stop = opts.stop.clone().unwrap_or_default();
+        let deadline = self.wall_deadline;
         let termination = || {
-            Termination::after(std::time::Duration::from_secs_f64(budget))
-                .or_cancelled(stop.clone())
+            let mut t =
+                Termination::after(std::time::Duration::from_secs_f64(budget)).or_at(deadline);
+            for f in [&opts.stop, &opts.interrupt].into_iter().flatten() {
+                t = t.or_cancelled(f.clone());
+            }
+            t
         };
         if self.must_solve() {
             let first = self.planned_for.is_none();
@@ -155,7 +161,12 @@ impl RunState<'_> {
                 plan_base: self.executor.plan_base(&obs),
                 targets: self.executor.targets(&obs),
             };
-            let sol = self.planner.solve(&problem, &termination());
+            let mut clocked = Clocked {
+                inner: self.planner.as_mut(),
+                clock: &mut self.clock,
+                now: t,
+            };
+            let sol = clocked.solve(&problem, &termination());
             self.events.push(Event {
                 time: t,
                 kind: EventKind::Planned {
@@ -191,9 +202,20 @@ impl RunState<'_> {
             plan_base: self.executor.plan_base(&obs),
             targets: &targets,
         };
-        let out = self
+        let mut clocked = Clocked {
+            inner: self.planner.as_mut(),
+            clock: &mut self.clock,
+            now: t,
+        };
+        let mut out = self
             .executor
-            .tick(self.model, &problem, self.planner.as_mut(), &termination);
+            .tick(self.model, &problem, &mut clocked, &termination);
+        out.report.telemetry.extend(
+            self.clock
+                .take_new_calls()
+                .into_iter()
+                .map(Telemetry::PlanningCall),
+        );
         for e in &out.events {
             self.events.push(Event {
                 time: t,

@@ -352,6 +352,7 @@ impl Planner for ExternalPlanner {
                 match checked {
                     Ok((s, t)) => {
                         report.plan_time = t;
+                        report.work_seconds = t;
                         Next::Steps(s)
                     }
                     Err(why) => {
