@@ -3,7 +3,7 @@
 //! joint every physics step.
 
 use super::{Sim, SimEvent, ANGULAR_IMPULSE_TO_MOMENT};
-use crate::kin::convert::{pose_to_glam, vec_to_na};
+use crate::kin::convert::{pose_to_glam, pose_to_na, vec_to_na};
 use crate::model::RobotModel;
 use crate::sim::CupState;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
@@ -184,6 +184,8 @@ impl Sim {
             data,
         );
         let name = surf.name.clone();
+        // A cup resting on the plate already touches it: see `refilter_contacts`.
+        self.refilter_contacts = true;
         self.cups[limb].state = CupState::Attached {
             joint: h,
             surface: s,
@@ -222,7 +224,10 @@ impl Sim {
             // `tests/physics.rs::cup_reads_an_applied_moment`.
             let m = Vector3::new(imp[3] as f64, imp[4] as f64, imp[5] as f64) / substep
                 * ANGULAR_IMPULSE_TO_MOMENT;
-            let load = cup.push_load(f, m, steps);
+            let frame1 = (pose_to_na(self.world.bodies[j.body1()].position())
+                * pose_to_na(&j.data.local_frame1))
+            .rotation;
+            let load = cup.push_load(f, m, &frame1, steps);
             cup.load = load;
             cup.peak = cup.peak.max(&load);
             if let Some((kind, value, limit)) = load.exceeded(&model.cup) {

@@ -287,6 +287,7 @@ impl Sim {
             diverged: None,
             queue: Vec::new(),
             limit_rows: LimitRows::default(),
+            refilter_contacts: false,
         };
         for j in 0..model.joints.len() {
             sim.write_servo(model, j);

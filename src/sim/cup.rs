@@ -2,7 +2,7 @@
 
 use crate::model::CupParams;
 use crate::world::CupMode;
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 use rapier3d::prelude::{ImpulseJointHandle, RigidBodyHandle};
 
 /// A steel plane a cup can grip.
@@ -120,19 +120,27 @@ pub struct CupLoad {
     pub shear: f64,
     /// N·m about axes in the surface plane.
     pub peel: f64,
+    /// N, the force the plate (vacuum and contact through the joint) exerts on the cup,
+    /// world frame: the held cups' forces carry the robot's weight at rest.
+    pub force: Vector3<f64>,
 }
 
 impl CupLoad {
     /// From the joint's force and moment in its frame 1, whose x axis points into the
     /// surface. rapier reports the impulse acting on body 1 (the surface); the cup gets
     /// the opposite. The vacuum pulls the cup back on when the force on the cup points
-    /// into the surface (+x): pull = max(0, −f.x).
-    pub fn from_frame1(f: &Vector3<f64>, m: &Vector3<f64>) -> CupLoad {
+    /// into the surface (+x): pull = max(0, −f.x). `frame1` turns frame 1 into the world.
+    pub fn from_frame1(
+        f: &Vector3<f64>,
+        m: &Vector3<f64>,
+        frame1: &UnitQuaternion<f64>,
+    ) -> CupLoad {
         CupLoad {
             pull: (-f.x).max(0.0),
             press: f.x.max(0.0),
             shear: (f.y * f.y + f.z * f.z).sqrt(),
             peel: (m.y * m.y + m.z * m.z).sqrt(),
+            force: frame1 * -f,
         }
     }
 
@@ -142,6 +150,11 @@ impl CupLoad {
             press: self.press.max(o.press),
             shear: self.shear.max(o.shear),
             peel: self.peel.max(o.peel),
+            force: if o.force.norm() > self.force.norm() {
+                o.force
+            } else {
+                self.force
+            },
         }
     }
 
@@ -166,7 +179,7 @@ pub struct Cup {
     pub state: CupState,
     /// Load over the last `CupParams::load_window` (the mean joint force and moment).
     pub load: CupLoad,
-    /// Largest load seen while held.
+    /// Largest load seen while held (`force`: the largest one).
     pub peak: CupLoad,
     /// Where the face was put on the surface at the last attach (world, m).
     pub attached_at: Option<Vector3<f64>>,
@@ -203,8 +216,14 @@ impl Cup {
 
     /// Takes this step's joint force and moment (frame 1) and returns the load over the
     /// last `steps` steps: the mean force and moment, so a one-substep solver transient
-    /// counts for what it lasts.
-    pub fn push_load(&mut self, f: Vector3<f64>, m: Vector3<f64>, steps: usize) -> CupLoad {
+    /// counts for what it lasts. `frame1` turns frame 1 into the world.
+    pub fn push_load(
+        &mut self,
+        f: Vector3<f64>,
+        m: Vector3<f64>,
+        frame1: &UnitQuaternion<f64>,
+        steps: usize,
+    ) -> CupLoad {
         self.window.push_back((f, m));
         while self.window.len() > steps.max(1) {
             self.window.pop_front();
@@ -216,7 +235,7 @@ impl Cup {
             .fold((Vector3::zeros(), Vector3::zeros()), |(a, b), (f, m)| {
                 (a + f, b + m)
             });
-        CupLoad::from_frame1(&(sf / n), &(sm / n))
+        CupLoad::from_frame1(&(sf / n), &(sm / n), frame1)
     }
 
     /// Forgets the load history (the cup is not held).
@@ -232,25 +251,26 @@ mod tests {
 
     #[test]
     fn the_load_is_the_mean_over_the_window() {
+        let id = UnitQuaternion::identity();
         let mut cup = Cup::new("a");
         let quiet = Vector3::new(0.0, 0.0, 1.0);
         let spike = Vector3::new(0.0, 0.0, 11.0);
         // Four quiet steps and one spike of 11 N·m peel: 3 N·m over five steps.
         for _ in 0..4 {
-            cup.push_load(Vector3::zeros(), quiet, 5);
+            cup.push_load(Vector3::zeros(), quiet, &id, 5);
         }
-        let l = cup.push_load(Vector3::zeros(), spike, 5);
+        let l = cup.push_load(Vector3::zeros(), spike, &id, 5);
         assert!((l.peel - 3.0).abs() < 1e-12, "{l:?}");
         // The oldest step leaves the window: four quiet ones and the spike stay.
-        let l = cup.push_load(Vector3::zeros(), quiet, 5);
+        let l = cup.push_load(Vector3::zeros(), quiet, &id, 5);
         assert!((l.peel - 3.0).abs() < 1e-12, "{l:?}");
         // Force components are averaged before the split into pull and press.
         let mut cup = Cup::new("b");
-        cup.push_load(Vector3::new(-10.0, 0.0, 0.0), Vector3::zeros(), 2);
-        let l = cup.push_load(Vector3::new(4.0, 0.0, 0.0), Vector3::zeros(), 2);
+        cup.push_load(Vector3::new(-10.0, 0.0, 0.0), Vector3::zeros(), &id, 2);
+        let l = cup.push_load(Vector3::new(4.0, 0.0, 0.0), Vector3::zeros(), &id, 2);
         assert_eq!((l.pull, l.press), (3.0, 0.0));
         cup.clear_load();
-        let l = cup.push_load(Vector3::new(4.0, 0.0, 0.0), Vector3::zeros(), 2);
+        let l = cup.push_load(Vector3::new(4.0, 0.0, 0.0), Vector3::zeros(), &id, 2);
         assert_eq!((l.pull, l.press), (0.0, 4.0));
     }
 }

@@ -147,6 +147,9 @@ pub struct Sim {
     queue: Vec<SimCommand>,
     /// When the multibody joints' limit rows exist (see [`LimitRows`]).
     limit_rows: LimitRows,
+    /// A cup joint was created since the last step: the next step updates every contact
+    /// pair in full (see [`Sim::step`]).
+    refilter_contacts: bool,
 }
 
 /// Joint angular impulse (per substep) to moment (N·m): see `check_cup_loads`.
@@ -422,7 +425,17 @@ impl Sim {
         self.advance_worms(model);
         self.update_limit_rows(model);
         let before = self.cup_velocities(model);
+        // rapier recycles a contact pair that barely moved (keeps its points, skips its
+        // filtering), so a cup joint created with contacts off between a cup and the plate
+        // it rests on would keep their contact and share the load with it. The step after a
+        // joint is created updates every pair in full: the joint's filter clears the pair,
+        // and a cleared pair is never recycled.
+        let recycling = self.world.integration_parameters.contact_recycling;
+        if std::mem::take(&mut self.refilter_contacts) {
+            self.world.integration_parameters.contact_recycling = false;
+        }
         self.world.step();
+        self.world.integration_parameters.contact_recycling = recycling;
         self.steps += 1;
         self.check_cup_loads(model);
         self.check_cup_strikes(model, &before);
