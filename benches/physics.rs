@@ -2,12 +2,13 @@
 //! prints steps per second beside the time (`tools/bench_medians.py` prints the medians):
 //!
 //! - `stand_physics_step`: one `Sim::step` of the stand scene for each way of
-//!   articulating the robot and each way of keeping the joint-limit rows, in one run so
-//!   the variants compare under the same machine load;
+//!   articulating the robot (`cup_rooted_it1`: issue 27) and each way of keeping the
+//!   joint-limit rows, in one run so the variants compare under the same machine load;
 //! - `runs`: whole runs through the real code path (`run::run`: planner, executor,
 //!   perception, physics) of `worlds/stand.toml` (10.5 s simulated) and of the main job
-//!   `worlds/climb_wall_sudden_obstacle.toml`, without recording, and the stand recorded
-//!   to MCAP (the difference is the recorder's cost).
+//!   `worlds/climb_wall_sudden_obstacle.toml`, without recording, each also under the
+//!   cup-rooted articulation, and the stand recorded to MCAP (the difference is the
+//!   recorder's cost).
 //!
 //! `cargo bench --bench physics`; a change compares against a saved run with
 //! `-- --save-baseline before` then `-- --baseline before` (README, "Speed").
@@ -50,6 +51,12 @@ fn physics_step(c: &mut Criterion) {
         ),
         ("hybrid_it1", Articulation::Hybrid, 1, LimitRows::NearStop),
         ("per_leg_it1", Articulation::PerLeg, 1, LimitRows::NearStop),
+        (
+            "cup_rooted_it1",
+            Articulation::CupRooted,
+            1,
+            LimitRows::NearStop,
+        ),
         ("impulse_it1", Articulation::Impulse, 1, LimitRows::NearStop),
         ("impulse_it4", Articulation::Impulse, 4, LimitRows::NearStop),
     ] {
@@ -72,14 +79,28 @@ fn run_steps(model: &RobotModel, sc: &Scenario) -> u64 {
 fn runs(c: &mut Criterion) {
     let mut g = c.benchmark_group("runs");
     g.sample_size(10);
-    for (name, world) in [
-        ("stand", "stand.toml"),
+    for (name, world, art) in [
+        ("stand", "stand.toml", None),
+        (
+            "stand_cup_rooted",
+            "stand.toml",
+            Some(Articulation::CupRooted),
+        ),
         (
             "climb_wall_sudden_obstacle",
             "climb_wall_sudden_obstacle.toml",
+            None,
+        ),
+        (
+            "climb_wall_sudden_obstacle_cup_rooted",
+            "climb_wall_sudden_obstacle.toml",
+            Some(Articulation::CupRooted),
         ),
     ] {
-        let (model, sc) = load(world);
+        let (model, mut sc) = load(world);
+        if let Some(a) = art {
+            sc.sim.articulation = a;
+        }
         g.throughput(Throughput::Elements(run_steps(&model, &sc)));
         g.bench_function(name, |b| {
             b.iter(|| run(&model, &sc, &RunOptions::default()))

@@ -13,8 +13,11 @@ base drift of both, and their ratio.
     pip install mujoco            # optional, not needed by trilimb or its CI
     cargo build --release
     python3 tools/compare_mujoco.py [--repeat 3] [--trilimb target/release/trilimb ...]
+        [--articulation cup_rooted ...]
 
-Each run alternates MuJoCo and every given trilimb binary; the table shows medians.
+Each run alternates MuJoCo and every given trilimb binary (under each `--articulation`,
+written into a temporary copy of worlds/stand.toml; default the scenario's own); the
+table shows medians.
 """
 
 import argparse
@@ -24,6 +27,7 @@ import re
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 import tomllib
 from pathlib import Path
@@ -162,10 +166,26 @@ def mujoco_stand(m, d, ctrl):
     return nstep / wall, DURATION / wall, drift * 1e3
 
 
-def trilimb_stand(binary):
+def stand_scenario(articulation, tmp):
+    """worlds/stand.toml, or a copy of it in `tmp` run under `articulation`."""
+    path = ROOT / "worlds/stand.toml"
+    if articulation is None:
+        return path
+    text = path.read_text()
+    text = text.replace('model = "../models/', f'model = "{ROOT}/models/')
+    text = re.sub(r'(?m)^articulation = .*$', "", text)
+    text = text.replace("[sim]", f'[sim]\narticulation = "{articulation}"', 1)
+    if "[sim]" not in text:
+        text += f'\n[sim]\narticulation = "{articulation}"\n'
+    out = Path(tmp) / f"stand-{articulation}.toml"
+    out.write_text(text)
+    return out
+
+
+def trilimb_stand(binary, scenario):
     t0 = time.perf_counter()
     out = subprocess.run(
-        [binary, "run", str(ROOT / "worlds/stand.toml"), "--no-record", "--quiet"],
+        [binary, "run", str(scenario), "--no-record", "--quiet"],
         capture_output=True, text=True, check=False,
     )
     wall = time.perf_counter() - t0
@@ -183,8 +203,14 @@ def main():
     ap.add_argument("--trilimb", action="append", metavar="BINARY",
                     help="a trilimb binary (repeat to compare builds in one run; "
                     "default <target>/release/trilimb)")
+    ap.add_argument("--articulation", action="append", metavar="NAME",
+                    help="run trilimb under this [sim] articulation too (repeat; "
+                    "default: the scenario's own)")
     args = ap.parse_args()
-    binaries = args.trilimb or [str(Path(target) / "release/trilimb")]
+    tmp = tempfile.mkdtemp(prefix="compare_mujoco-")
+    binaries = [(b, a, stand_scenario(a, tmp))
+                for b in (args.trilimb or [str(Path(target) / "release/trilimb")])
+                for a in (args.articulation or [None])]
     sidecar = tomllib.loads((ROOT / "models/three_limb.toml").read_text())
     scenario = tomllib.loads((ROOT / "worlds/stand.toml").read_text())
     m, d, ctrl, eq_err = build(sidecar, stance(sidecar, scenario))
@@ -194,8 +220,8 @@ def main():
     mj, tl = [], [[] for _ in binaries]
     for _ in range(args.repeat):
         mj.append(mujoco_stand(m, d, ctrl))
-        for rows, binary in zip(tl, binaries):
-            rows.append(trilimb_stand(binary))
+        for rows, (binary, _, scenario) in zip(tl, binaries):
+            rows.append(trilimb_stand(binary, scenario))
     med = lambda rows, k: statistics.median(r[k] for r in rows)
     print()
     print("| engine | steps/s (median of %d) | real-time factor | base drift | runs |" % args.repeat)
@@ -203,14 +229,16 @@ def main():
     print(f"| MuJoCo {mujoco.__version__}, 10.5 s in its C loop | {med(mj, 0):,.0f} | "
           f"{med(mj, 1):.1f} | {med(mj, 2):.3f} mm | "
           + ", ".join(f"{r[0]:,.0f}" for r in mj) + " |")
-    for rows, binary in zip(tl, binaries):
-        print(f"| trilimb `{binary} run worlds/stand.toml --no-record`, whole process | "
+    for rows, (binary, art, _) in zip(tl, binaries):
+        print(f"| trilimb `{binary} run worlds/stand.toml --no-record`"
+              f"{', articulation ' + art if art else ''}, whole process | "
               f"{med(rows, 0):,.0f} | {med(rows, 1):.1f} | {med(rows, 2):.3f} mm (tracking "
               f"{med(rows, 3):.3f} deg, {rows[0][4]}) | "
               + ", ".join(f"{r[0]:,.0f}" for r in rows) + " |")
     print()
-    for rows, binary in zip(tl, binaries):
-        print(f"trilimb ({binary}) / MuJoCo real-time factor: {med(rows, 1) / med(mj, 1):.2f}")
+    for rows, (binary, art, _) in zip(tl, binaries):
+        print(f"trilimb ({binary}{', ' + art if art else ''}) / MuJoCo real-time factor: "
+              f"{med(rows, 1) / med(mj, 1):.2f}")
 
 
 if __name__ == "__main__":

@@ -124,7 +124,7 @@ def main():
     ap.add_argument("--trilimb", default=str(Path(target) / "release/trilimb"))
     ap.add_argument("--sweep", default="worlds/sweeps/climb_wall_sudden_obstacle.toml")
     ap.add_argument("--articulation", default=None,
-                    help="also set sim.articulation (multibody, hybrid, impulse, per_leg)")
+                    help="also set sim.articulation (multibody, hybrid, impulse, per_leg, cup_rooted)")
     ap.add_argument("--skip", default="",
                     help="comma-separated DT:ITERS settings already measured, e.g. 1:1")
     ap.add_argument("--only", default=None,

@@ -290,6 +290,12 @@ pub enum Articulation {
     /// pitch, knee, the three ankle axes and the cup), joined to the body by its hip yaw
     /// as an impulse joint with a position motor (README "Speed", articulation table).
     PerLeg,
+    /// Each leg whose cup holds a multibody rooted at its cup (a fixed body while held:
+    /// ankle axes, knee, hip pitch); the free legs a multibody rooted at the body; the body
+    /// a rigid body joined to each held leg's coxa by its hip yaw, an impulse joint with a
+    /// position motor. Rebuilt at every grip and release (issue 27,
+    /// docs/results/2026-12-22-physics.md).
+    CupRooted,
 }
 
 impl Articulation {
@@ -300,6 +306,7 @@ impl Articulation {
             Articulation::Hybrid => "hybrid",
             Articulation::Impulse => "impulse",
             Articulation::PerLeg => "per_leg",
+            Articulation::CupRooted => "cup_rooted",
         }
     }
 }

@@ -70,6 +70,10 @@ impl std::fmt::Display for AttachBlocker {
     }
 }
 
+/// A held cup's force (N) and moment (N·m) on the plate in the hold's frame 1, and frame
+/// 1's rotation into the world.
+type Frame1Load = (Vector3<f64>, Vector3<f64>, UnitQuaternion<f64>);
+
 impl Sim {
     /// The surface whose plane the point is nearest to, within its extent.
     pub fn nearest_surface(&self, p: &Vector3<f64>) -> Option<usize> {
@@ -178,11 +182,16 @@ impl Sim {
             .local_frame2(pose_to_glam(&f2))
             .contacts_enabled(false)
             .build();
-        let h = self.world.insert_impulse_joint(
-            surf.body,
-            self.bodies[model.limbs[limb].cup_link],
-            data,
-        );
+        // Cup-rooted: the cup itself becomes a fixed body where it is (the rebuild below).
+        let h = if self.cup_rooted() {
+            ImpulseJointHandle::invalid()
+        } else {
+            self.world.insert_impulse_joint(
+                surf.body,
+                self.bodies[model.limbs[limb].cup_link],
+                data,
+            )
+        };
         let name = surf.name.clone();
         // A cup resting on the plate already touches it: see `refilter_contacts`.
         self.refilter_contacts = true;
@@ -191,7 +200,12 @@ impl Sim {
             surface: s,
         };
         self.cups[limb].attached_at = Some(face);
+        self.cups[limb].frame = Some(f1);
         self.cups[limb].ankle_at = Some(cup_pose.translation.vector);
+        // At the start (step 0) the build makes the joints once every cup is in.
+        if self.cup_rooted() && self.steps > 0 {
+            self.rebuild_now(model);
+        }
         let t = self.time();
         self.emit(
             t,
@@ -209,24 +223,30 @@ impl Sim {
         let substep = self.dt / self.world.integration_parameters.num_solver_iterations as f64;
         let steps = (model.cup.load_window / self.dt).round().max(1.0) as usize;
         let mut lost = Vec::new();
+        let rooted = self.rooted_frame1_loads(model);
         for (li, cup) in self.cups.iter_mut().enumerate() {
             let CupState::Attached { joint, .. } = cup.state else {
                 cup.clear_load();
                 continue;
             };
-            let Some(j) = self.world.impulse_joints.get(joint) else {
-                continue;
+            let (f, m, frame1) = if let Some(r) = rooted[li] {
+                r
+            } else {
+                let Some(j) = self.world.impulse_joints.get(joint) else {
+                    continue;
+                };
+                let imp = j.impulses;
+                let f = Vector3::new(imp[0] as f64, imp[1] as f64, imp[2] as f64) / substep;
+                // rapier's angular joint rows act on the quaternion's vector part (half the
+                // rotation angle), so the angular impulse is twice the moment: calibrated by
+                // `tests/physics.rs::cup_reads_an_applied_moment`.
+                let m = Vector3::new(imp[3] as f64, imp[4] as f64, imp[5] as f64) / substep
+                    * ANGULAR_IMPULSE_TO_MOMENT;
+                let frame1 = (pose_to_na(self.world.bodies[j.body1()].position())
+                    * pose_to_na(&j.data.local_frame1))
+                .rotation;
+                (f, m, frame1)
             };
-            let imp = j.impulses;
-            let f = Vector3::new(imp[0] as f64, imp[1] as f64, imp[2] as f64) / substep;
-            // rapier's angular joint rows act on the quaternion's vector part (half the
-            // rotation angle), so the angular impulse is twice the moment: calibrated by
-            // `tests/physics.rs::cup_reads_an_applied_moment`.
-            let m = Vector3::new(imp[3] as f64, imp[4] as f64, imp[5] as f64) / substep
-                * ANGULAR_IMPULSE_TO_MOMENT;
-            let frame1 = (pose_to_na(self.world.bodies[j.body1()].position())
-                * pose_to_na(&j.data.local_frame1))
-            .rotation;
             let load = cup.push_load(f, m, &frame1, steps);
             cup.load = load;
             cup.peak = cup.peak.max(&load);
@@ -234,6 +254,7 @@ impl Sim {
                 lost.push((li, joint, kind, value, limit));
             }
         }
+        let any_lost = !lost.is_empty();
         for (li, joint, kind, load, limit) in lost {
             self.world.remove_impulse_joint(joint);
             self.cups[li].touching = self.cups[li].state.surface();
@@ -252,5 +273,44 @@ impl Sim {
             );
             self.update_brakes(model);
         }
+        if any_lost && self.cup_rooted() {
+            self.rebuild_now(model);
+            self.update_brakes(model);
+        }
+    }
+
+    /// Cup-rooted articulation: each held cup's force and moment as a fixed joint's frame 1
+    /// would read them (on the plate, frame 1 axes; moment about the face centre), from
+    /// its leg's root wrench over the last step and the cup's own weight.
+    fn rooted_frame1_loads(&self, model: &RobotModel) -> Vec<Option<Frame1Load>> {
+        let after = if self.cup_rooted() {
+            self.leg_momenta(model)
+        } else {
+            vec![None; model.limbs.len()]
+        };
+        let g = vec_to_na(self.world.gravity);
+        (0..model.limbs.len())
+            .map(|li| {
+                let (Some(b), Some(a), Some(frame)) = (
+                    self.leg_momenta.get(li).cloned().flatten(),
+                    after[li].as_ref(),
+                    self.cups[li].frame,
+                ) else {
+                    return None;
+                };
+                let (f_leg, m_leg) = self.rooted_cup_wrench(model, li, &b, a, &g);
+                let cup = model.limbs[li].cup_link;
+                let pose = self.link_pose(cup);
+                let c = (pose * nalgebra::Point3::from(model.links[cup].com)).coords;
+                let w = model.links[cup].mass * g;
+                // The plate holds the cup against the leg's pull and the cup's weight.
+                let f_plate = f_leg - w;
+                let m_plate = m_leg - c.cross(&w);
+                let p = frame.translation.vector;
+                let m_face = m_plate - p.cross(&f_plate);
+                let r = frame.rotation;
+                Some((r.inverse() * -f_plate, r.inverse() * -m_face, r))
+            })
+            .collect()
     }
 }

@@ -9,7 +9,7 @@ use crate::kin::convert::{pose_to_glam, vec_to_glam};
 use crate::kin::shape::{shape_frame, shape_of};
 use crate::model::{JointDrive, RobotModel};
 use crate::scenario::{Articulation, Scenario};
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Vector3};
 use rapier3d::prelude::*;
 
 impl Sim {
@@ -133,19 +133,7 @@ impl Sim {
         let mut frames = Vec::with_capacity(model.joints.len());
         let mut servos = Vec::with_capacity(model.joints.len());
         for (ji, j) in model.joints.iter().enumerate() {
-            let axis_frame = UnitQuaternion::rotation_between(&Vector3::x(), &j.axis)
-                .unwrap_or_else(|| {
-                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI)
-                });
-            let f1 = j.origin * Isometry3::from_parts(Translation3::identity(), axis_frame);
-            let f2 = Isometry3::from_parts(Translation3::identity(), axis_frame);
-            let mut data = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
-                .local_frame1(pose_to_glam(&f1))
-                .local_frame2(pose_to_glam(&f2))
-                .limits(JointAxis::AngX, [j.lower as f32, j.upper as f32])
-                .motor_model(JointAxis::AngX, MotorModel::ForceBased)
-                .contacts_enabled(false)
-                .build();
+            let (mut data, f1, f2) = super::rooted::revolute(j);
             let servo = Servo {
                 command: q0[ji],
                 setpoint: q0[ji],
@@ -159,7 +147,7 @@ impl Sim {
             let hip_on_body = j.parent == model.root;
             let spring = match sc.sim.articulation {
                 Articulation::Impulse => false,
-                Articulation::PerLeg => !hip_on_body,
+                Articulation::PerLeg | Articulation::CupRooted => !hip_on_body,
                 Articulation::Multibody | Articulation::Hybrid => true,
             };
             let (pos, vel, k, d, max) = servo_params(model, j.drive, &servo, spring);
@@ -213,6 +201,8 @@ impl Sim {
                 Articulation::Impulse | Articulation::PerLeg => {
                     JointRef::Impulse(world.insert_impulse_joint(pb, cb, data))
                 }
+                // Built once the cups that hold at the start are known (below).
+                Articulation::CupRooted => JointRef::Impulse(ImpulseJointHandle::invalid()),
             };
             joints.push(r);
             frames.push((f1, f2));
@@ -288,6 +278,8 @@ impl Sim {
             queue: Vec::new(),
             limit_rows: LimitRows::default(),
             refilter_contacts: false,
+            leg_momenta: Vec::new(),
+            switches: Vec::new(),
         };
         for j in 0..model.joints.len() {
             sim.write_servo(model, j);
@@ -300,6 +292,9 @@ impl Sim {
                     sim.attach_now(model, li, s);
                 }
             }
+        }
+        if sim.cup_rooted() {
+            sim.rebuild_cup_rooted(model, &q0, &vec![0.0; q0.len()], None);
         }
         sim.events.clear();
         sim.update_brakes(model);

@@ -123,6 +123,8 @@ pub struct CupLoad {
     /// N, the force the plate (vacuum and contact through the joint) exerts on the cup,
     /// world frame: the held cups' forces carry the robot's weight at rest.
     pub force: Vector3<f64>,
+    /// N·m, the plate's moment on the cup about the face centre, world frame.
+    pub moment: Vector3<f64>,
 }
 
 impl CupLoad {
@@ -141,6 +143,7 @@ impl CupLoad {
             shear: (f.y * f.y + f.z * f.z).sqrt(),
             peel: (m.y * m.y + m.z * m.z).sqrt(),
             force: frame1 * -f,
+            moment: frame1 * -m,
         }
     }
 
@@ -154,6 +157,11 @@ impl CupLoad {
                 o.force
             } else {
                 self.force
+            },
+            moment: if o.moment.norm() > self.moment.norm() {
+                o.moment
+            } else {
+                self.moment
             },
         }
     }
@@ -179,12 +187,15 @@ pub struct Cup {
     pub state: CupState,
     /// Load over the last `CupParams::load_window` (the mean joint force and moment).
     pub load: CupLoad,
-    /// Largest load seen while held (`force`: the largest one).
+    /// Largest load seen while held (`force`, `moment`: the largest one).
     pub peak: CupLoad,
     /// Where the face was put on the surface at the last attach (world, m).
     pub attached_at: Option<Vector3<f64>>,
     /// Where the ankle centre was at the last attach (world, m): stance IK holds it there.
     pub ankle_at: Option<Vector3<f64>>,
+    /// The hold's frame at the last attach (world): origin the face centre, x into the
+    /// plate.
+    pub frame: Option<nalgebra::Isometry3<f64>>,
     /// The load that broke it, if it was lost.
     pub lost: Option<(LoadKind, f64)>,
     /// The surface the cup touched at the last step while not held (a strike starts when
@@ -207,6 +218,7 @@ impl Cup {
             peak: CupLoad::default(),
             attached_at: None,
             ankle_at: None,
+            frame: None,
             lost: None,
             touching: None,
             resting: 0,

@@ -59,6 +59,11 @@ pub enum SimEvent {
     PhysicsDiverged {
         reason: String,
     },
+    /// The cup-rooted articulation was rebuilt for a new set of held cups, and how far
+    /// the links moved doing it.
+    Rearticulated {
+        switch: super::Switch,
+    },
 }
 
 impl std::fmt::Display for SimEvent {
@@ -113,6 +118,16 @@ impl std::fmt::Display for SimEvent {
                 write!(f, "worm joint {joint} stalled ({error_deg:.2} deg behind)")
             }
             SimEvent::PhysicsDiverged { reason } => write!(f, "physics diverged: {reason}"),
+            SimEvent::Rearticulated { switch: s } => write!(
+                f,
+                "articulation rebuilt: links moved up to {:.1e} m, {:.1e} rad, {:.1e} m/s, \
+                 {:.1e} rad/s (gripping cups stopped from {:.1} mm/s)",
+                s.position,
+                s.rotation,
+                s.velocity,
+                s.spin,
+                s.grip_stop * 1e3
+            ),
         }
     }
 }

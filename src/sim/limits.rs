@@ -38,8 +38,14 @@ impl Sim {
     /// Adds the limit rows of the multibody joints near a stop and removes the others.
     pub(super) fn update_limit_rows(&mut self, model: &RobotModel) {
         for (j, jt) in model.joints.iter().enumerate() {
-            let JointRef::Multibody(h) = self.joints[j] else {
+            let (JointRef::Multibody(h) | JointRef::Reversed(h)) = self.joints[j] else {
                 continue;
+            };
+            // A reversed joint's coordinate runs the other way, between minus the limits.
+            let (lower, upper) = if matches!(self.joints[j], JointRef::Reversed(_)) {
+                (-jt.upper, -jt.lower)
+            } else {
+                (jt.lower, jt.upper)
             };
             let Some((mb, id)) = self.world.multibody_joints.get_mut(h) else {
                 continue;
@@ -50,7 +56,7 @@ impl Sim {
                 LimitRows::NearStop => {
                     let q = link.joint().coords()[3] as f64;
                     let qd = mb.joint_velocity(link)[0] as f64;
-                    let room = (q - jt.lower).min(jt.upper - q);
+                    let room = (q - lower).min(upper - q);
                     room < LIMIT_MARGIN + 2.0 * qd.abs() * self.dt
                 }
             };

@@ -14,6 +14,7 @@ mod cup;
 mod event;
 mod limits;
 pub mod obstacle;
+mod rooted;
 mod servo;
 
 pub use attach::AttachBlocker;
@@ -21,6 +22,7 @@ pub use contact::Struck;
 pub use cup::{Cup, CupLoad, CupState, LoadKind, Surface};
 pub use event::SimEvent;
 pub use limits::{LimitRows, LIMIT_MARGIN};
+pub use rooted::Switch;
 
 use crate::kin::convert::{pose_to_na, rot_to_na, vec_to_glam, vec_to_na};
 use crate::model::{JointDrive, RobotModel};
@@ -77,6 +79,9 @@ pub enum SimCommand {
 #[derive(Debug, Clone, Copy)]
 pub(crate) enum JointRef {
     Multibody(MultibodyJointHandle),
+    /// A multibody joint from the model's child link to its parent (a leg rooted at its
+    /// held cup): its coordinate and rate are minus the model joint's.
+    Reversed(MultibodyJointHandle),
     Impulse(ImpulseJointHandle),
     /// One axis (0 roll, 1 pitch, 2 yaw) of a limb's ankle ball joint (hybrid articulation).
     Ball {
@@ -150,6 +155,10 @@ pub struct Sim {
     /// A cup joint was created since the last step: the next step updates every contact
     /// pair in full (see [`Sim::step`]).
     refilter_contacts: bool,
+    /// Cup-rooted articulation: each held leg's momentum at the start of the step.
+    leg_momenta: Vec<Option<rooted::Momentum>>,
+    /// Cup-rooted articulation: every rebuild so far.
+    switches: Vec<rooted::Switch>,
 }
 
 /// Joint angular impulse (per substep) to moment (N·m): see `check_cup_loads`.
@@ -200,12 +209,17 @@ impl Sim {
     /// Reads angle, rate and estimated torque of joint `j`.
     pub fn joint(&self, model: &RobotModel, j: usize) -> JointReading {
         let (q, qd) = match self.joints[j] {
-            JointRef::Multibody(h) => {
+            JointRef::Multibody(h) | JointRef::Reversed(h) => {
                 let (mb, id) = self.world.multibody_joints.get(h).expect("joint exists");
                 let link = mb.link(id).expect("link exists");
+                let sign = if matches!(self.joints[j], JointRef::Reversed(_)) {
+                    -1.0
+                } else {
+                    1.0
+                };
                 (
-                    link.joint().coords()[3] as f64,
-                    mb.joint_velocity(link)[0] as f64,
+                    sign * link.joint().coords()[3] as f64,
+                    sign * mb.joint_velocity(link)[0] as f64,
                 )
             }
             JointRef::Ball { joint, axis } => {
@@ -363,6 +377,7 @@ impl Sim {
 
     /// Switches a cup's vacuum off and removes its joint.
     fn release_cup(&mut self, model: &RobotModel, limb: usize) {
+        let held = matches!(self.cups[limb].state, CupState::Attached { .. });
         if let CupState::Attached { joint, .. } = self.cups[limb].state {
             self.world.remove_impulse_joint(joint);
         }
@@ -378,6 +393,9 @@ impl Sim {
                     limb: model.limbs[limb].name.clone(),
                 },
             );
+        }
+        if held && self.cup_rooted() {
+            self.rebuild_now(model);
         }
         self.update_brakes(model);
     }
@@ -433,6 +451,9 @@ impl Sim {
         let recycling = self.world.integration_parameters.contact_recycling;
         if std::mem::take(&mut self.refilter_contacts) {
             self.world.integration_parameters.contact_recycling = false;
+        }
+        if self.cup_rooted() {
+            self.leg_momenta = self.leg_momenta(model);
         }
         self.world.step();
         self.world.integration_parameters.contact_recycling = recycling;

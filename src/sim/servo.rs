@@ -86,6 +86,12 @@ impl Sim {
         match self.articulation {
             Articulation::Multibody => true,
             Articulation::PerLeg => matches!(self.joints[j], JointRef::Multibody(_)),
+            Articulation::CupRooted => {
+                matches!(
+                    self.joints[j],
+                    JointRef::Multibody(_) | JointRef::Reversed(_)
+                )
+            }
             Articulation::Hybrid | Articulation::Impulse => false,
         }
     }
@@ -104,8 +110,13 @@ impl Sim {
                 .set_motor_max_force(JointAxis::AngX, max);
         };
         match self.joints[j] {
-            JointRef::Multibody(h) => {
+            JointRef::Multibody(h) | JointRef::Reversed(h) => {
                 let dof = self.mb_dof[j];
+                let pos = if matches!(self.joints[j], JointRef::Reversed(_)) {
+                    -pos
+                } else {
+                    pos
+                };
                 if let Some((mb, id)) = self.world.multibody_joints.get_mut(h) {
                     // Every multibody joint is an implicit joint spring (no constraint
                     // row): worms at their clamped setpoint, ankles centred or braked.
