@@ -57,6 +57,11 @@ enum Cmd {
         /// With --live: simulated seconds per wall-clock second (0: unpaced).
         #[arg(long, default_value_t = 1.0)]
         rate: f64,
+        /// With --live: start the run only when a client has subscribed, or after SECONDS
+        /// [default when given without a number: 60]; the wait does not count against
+        /// --max-wall.
+        #[arg(long, value_name = "SECONDS", num_args = 0..=1, default_missing_value = "60", value_parser = parse::seconds)]
+        wait_for_client: Option<f64>,
     },
     /// Print the robot model, or with --fk the world pose of every link per configuration.
     Model {
@@ -213,6 +218,7 @@ fn main() -> ExitCode {
             planner,
             live,
             rate,
+            wait_for_client,
         } => trilimb::cli::run(&trilimb::cli::RunArgs {
             scenario,
             seed,
@@ -224,6 +230,7 @@ fn main() -> ExitCode {
             planner,
             live,
             rate,
+            wait_for_client,
         }),
         Cmd::Suite {
             dir,

@@ -45,6 +45,12 @@ impl RunObserver for Tee {
     fn finish(&mut self, v: &Verdict, m: &Metrics, t: f64) {
         self.rec.finish(v, m, t);
     }
+    fn running_period(&self) -> Option<f64> {
+        self.rec.running_period()
+    }
+    fn running(&mut self, v: &Verdict, t: f64) {
+        self.rec.running(v, t);
+    }
 }
 
 fn truth(s: &Snapshot) -> Truth {
@@ -67,6 +73,8 @@ struct Recorded {
     truth: Vec<Truth>,
     events: Vec<Event>,
     has_wall: bool,
+    /// The layout `trilimb run` names for this kind of run.
+    layout: String,
 }
 
 fn record(path: &std::path::Path, dir: &std::path::Path) -> Recorded {
@@ -84,6 +92,7 @@ fn record(path: &std::path::Path, dir: &std::path::Path) -> Recorded {
     Recorded {
         name: sc.name.clone(),
         has_wall: sc.world.wall.is_some(),
+        layout: trilimb::record::layout(&sc).to_string(),
         model,
         msgs,
         truth: tee.truth,
@@ -243,7 +252,10 @@ fn check_events(r: &Recorded) {
         .map(|m| (m.log_time, m.value["message"].as_str().unwrap()))
         .collect();
     for e in &r.events {
-        let want = (trilimb::record::messages::nanos(e.time), e.kind.to_string());
+        let want = (
+            trilimb::record::messages::nanos(e.time),
+            trilimb::record::event_text(e.time, &e.kind.to_string()),
+        );
         assert!(
             logged.iter().any(|(t, m)| *t == want.0 && *m == want.1),
             "{}: event at {} s not on /events",
@@ -269,30 +281,156 @@ fn resolves(v: &serde_json::Value, path: &str) -> bool {
     cur.is_number()
 }
 
-/// Every plotted path of foxglove/trilimb.layout.json names a number some log carries.
-fn check_layout(all: &[Recorded]) {
-    let layout: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(root().join("foxglove/trilimb.layout.json")).unwrap(),
-    )
-    .unwrap();
-    for (panel, cfg) in layout["configById"].as_object().unwrap() {
-        for p in cfg["paths"].as_array().into_iter().flatten() {
-            let value = p["value"].as_str().unwrap();
-            if value.parse::<f64>().is_ok() {
-                continue; // a reference line
+/// The config keys each panel type reads, in both clients' source: Lichtblick
+/// (lichtblick-suite/lichtblick@66adecb, packages/suite-base/src) and Foxglove Studio
+/// (foxglove/studio, packages/studio-base/src). A key that only one reads is left out.
+fn panel_keys(kind: &str) -> &'static [&'static str] {
+    match kind {
+        // panels/Plot/utils/config.ts (Lichtblick), panels/Plot/config.ts (Foxglove):
+        // PlotConfig.
+        "Plot" => &[
+            "paths",
+            "minXValue",
+            "maxXValue",
+            "minYValue",
+            "maxYValue",
+            "showLegend",
+            "legendDisplay",
+            "showPlotValuesInLegend",
+            "showXAxisLabels",
+            "showYAxisLabels",
+            "isSynced",
+            "xAxisVal",
+            "xAxisPath",
+            "followingViewWidth",
+            "sidebarDimension",
+        ],
+        // panels/RawMessagesCommon/types.ts, panels/RawMessages/types.ts.
+        "RawMessages" => &[
+            "diffEnabled",
+            "diffMethod",
+            "diffTopicPath",
+            "showFullMessageForDiff",
+            "topicPath",
+        ],
+        // panels/Log/types.ts, panels/Log/index.tsx: the Log panel's type is "RosOut".
+        "RosOut" => &["searchTerms", "minLogLevel", "topicToRender"],
+        // panels/Publish/types.ts and settings.ts (both).
+        "Publish" => &[
+            "topicName",
+            "datatype",
+            "buttonText",
+            "buttonTooltip",
+            "buttonColor",
+            "advancedView",
+            "value",
+        ],
+        // panels/ThreeDeeRender/IRenderer.ts: RendererConfig (both).
+        "3D" => &[
+            "cameraState",
+            "followTf",
+            "followMode",
+            "scene",
+            "transforms",
+            "topics",
+            "layers",
+        ],
+        _ => &[],
+    }
+}
+
+/// The key each client reads a panel's title from: `PANEL_TITLE_CONFIG_KEY` in
+/// util/layout.ts (Lichtblick's and Foxglove Studio's).
+const TITLE_KEYS: [&str; 2] = ["lichtblickPanelTitle", "foxglovePanelTitle"];
+
+/// The panels the mosaic of `layout` shows.
+fn leaves(node: &serde_json::Value, out: &mut Vec<String>) {
+    match node {
+        serde_json::Value::String(s) => out.push(s.clone()),
+        serde_json::Value::Object(o) => {
+            for k in ["first", "second"] {
+                if let Some(n) = o.get(k) {
+                    leaves(n, out);
+                }
             }
-            let (topic, field) = value[1..].split_once('.').unwrap();
-            let topic = format!("/{topic}");
+        }
+        _ => {}
+    }
+}
+
+/// Each kind's layout: every panel it configures is shown, titled in the keys both
+/// clients read, with only keys both clients know; legends beside the plot or none; every
+/// plotted path names a number each log of that kind carries, or the title says when the
+/// plot stays empty; the verdict panel shows the running verdict.
+fn check_layouts(all: &[Recorded]) {
+    for kind in ["step", "reach", "climb"] {
+        let file = format!("foxglove/trilimb-{kind}.layout.json");
+        let layout: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(root().join(&file)).unwrap())
+                .unwrap_or_else(|e| panic!("{file}: {e}"));
+        let logs: Vec<&Recorded> = all.iter().filter(|r| r.layout == file).collect();
+        assert!(!logs.is_empty(), "{file}: no bundled scenario of this kind");
+        let mut shown = Vec::new();
+        leaves(&layout["layout"], &mut shown);
+        let configs = layout["configById"].as_object().unwrap();
+        for (panel, cfg) in configs {
             assert!(
-                all.iter()
-                    .flat_map(|r| r.msgs.iter())
-                    .any(|m| m.topic == topic && resolves(&m.value, field)),
-                "{panel}: {value} is not in any bundled log"
+                shown.contains(panel),
+                "{file}: {panel} is configured, not shown"
             );
+            let ptype = panel.split('!').next().unwrap();
+            let known = panel_keys(ptype);
+            assert!(
+                !known.is_empty(),
+                "{file}: {panel}: a panel type the test does not know"
+            );
+            let title = cfg[TITLE_KEYS[0]]
+                .as_str()
+                .unwrap_or_else(|| panic!("{file}: {panel} has no {}", TITLE_KEYS[0]));
+            assert_eq!(cfg[TITLE_KEYS[1]].as_str(), Some(title), "{file}: {panel}");
+            assert!(
+                cfg.get("title").is_none(),
+                "{file}: {panel}: `title` is read by neither"
+            );
+            for key in cfg.as_object().unwrap().keys() {
+                assert!(
+                    known.contains(&key.as_str()) || TITLE_KEYS.contains(&key.as_str()),
+                    "{file}: {panel}: key {key} is not one both clients read"
+                );
+            }
+            if ptype != "Plot" {
+                continue;
+            }
+            assert!(
+                matches!(cfg["legendDisplay"].as_str(), Some("left" | "none")),
+                "{file}: {panel}: the legend goes beside the plot or nowhere"
+            );
+            let values: Vec<&str> = cfg["paths"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|p| p["value"].as_str().unwrap())
+                .chain(cfg["xAxisPath"]["value"].as_str())
+                .collect();
+            for r in &logs {
+                let carried = values.iter().all(|value| {
+                    let (topic, field) = value[1..].split_once('.').unwrap();
+                    let topic = format!("/{topic}");
+                    r.msgs
+                        .iter()
+                        .any(|m| m.topic == topic && resolves(&m.value, field))
+                });
+                assert!(
+                    carried || title.contains("(empty: "),
+                    "{file}: {panel} ('{title}') is empty on {} and does not say why",
+                    r.name
+                );
+            }
         }
-        if let Some(t) = cfg["topicPath"].as_str() {
-            assert!(all.iter().flat_map(|r| r.msgs.iter()).any(|m| m.topic == t));
-        }
+        assert_eq!(
+            configs["RawMessages!verdict"]["topicPath"], "/verdict/running",
+            "{file}"
+        );
     }
 }
 
@@ -300,7 +438,7 @@ fn check_layout(all: &[Recorded]) {
 fn every_bundled_log_decodes_with_its_own_schemas_survives_a_seek_and_feeds_the_layout() {
     let mut seen = (0, 0);
     let all = recorded();
-    check_layout(&all);
+    check_layouts(&all);
     for r in all {
         // decode_log already parsed every schema and decoded every message; every channel
         // with messages is one a client knows how to read.

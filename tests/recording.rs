@@ -94,6 +94,7 @@ fn recording_has_the_channels_schemas_and_decodable_messages() {
         ("/clearance", "clearance.Clearance"),
         ("/plan", "foxglove.PosesInFrame"),
         ("/verdict", "verdict.Verdict"),
+        ("/verdict/running", "verdict.Verdict"),
     ]);
     let got: BTreeMap<&str, &str> = schemas
         .iter()
@@ -140,6 +141,15 @@ fn recording_has_the_channels_schemas_and_decodable_messages() {
     assert!(!last_scene.iter().any(|i| i.starts_with("obstacle/")));
     assert!(last_scene.contains(&"surface/floor".to_string()));
     assert_eq!(verdict(&msgs)["status"], "pass");
+    // The running verdict from t = 0, once a simulated second, ending with the verdict.
+    let running: Vec<&Decoded> = msgs
+        .iter()
+        .filter(|m| m.topic == "/verdict/running")
+        .collect();
+    assert_eq!(running[0].log_time, 0);
+    assert_eq!(running[0].value["status"], "running");
+    assert!(running.len() >= 6, "{}", running.len());
+    assert_eq!(running.last().unwrap().value, verdict(&msgs));
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -124,3 +124,188 @@ fn a_varied_sweep_reports_success_against_the_varied_key() {
     assert_eq!(o.status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// Every text of a figure is drawn with real glyphs (the bundled font has each character),
+/// and no panel's axis is a single value.
+fn assert_printable(figs: &[trilimb::report::plot::Figure]) {
+    use trilimb::report::plot::missing_glyphs;
+    for f in figs {
+        let mut texts = vec![f.title.clone()];
+        for p in &f.panels {
+            texts.extend([p.title.clone(), p.x_label.clone(), p.y_label.clone()]);
+            texts.extend(p.series.iter().map(|s| s.label.clone()));
+            texts.extend(p.x_names.iter().cloned());
+            texts.extend(p.hlines.iter().map(|h| h.label.clone()));
+            texts.extend(p.note.iter().cloned());
+        }
+        for t in texts {
+            assert!(
+                missing_glyphs(&t).is_empty(),
+                "{}: '{t}' has {:?}",
+                f.name,
+                missing_glyphs(&t)
+            );
+        }
+    }
+}
+
+/// #31 item 4 and 5 on the run the issue measured: `climb_wall_moving_obstacle` logged 136
+/// events, 113 of them the same planner status, one per 5 mm re-check of the moving bar.
+/// Said once, the log holds each distinct happening and one count: what the run did
+/// (spawn, perception, the phases, the cup's release, strike, attach and hold, the shift
+/// and swing steps; 22 distinct lines measured on b78e516), the verdict, and the count
+/// of re-checks. 30 leaves room for a different seed's extra phase change, not for one line
+/// per re-check. The cup-path figure draws the bar, a capsule, along its path in its real
+/// shape, and the wall and floor.
+#[test]
+fn the_moving_obstacle_run_says_each_event_once_and_its_figure_shows_the_bar_moving() {
+    let d = common::tmp("report", "moving");
+    let log = d.join("moving.mcap");
+    let o = Command::new(bin())
+        .args(["run", "-q"])
+        .arg(root().join("worlds/climb_wall_moving_obstacle.toml"))
+        .arg("--out")
+        .arg(&log)
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let bytes = std::fs::read(&log).unwrap();
+    let msgs = common::decode_log(&bytes);
+    let events: Vec<&str> = common::on(&msgs, "/events")
+        .iter()
+        .map(|e| e["message"].as_str().unwrap())
+        .collect();
+    assert!(events.len() <= 30, "{} events: {events:#?}", events.len());
+    // Every line differs from the one before it (no repeats), and the re-checks were
+    // counted, not dropped.
+    let text = |e: &&str| {
+        e.split_once("] ")
+            .map(|x| x.1.to_string())
+            .unwrap_or_default()
+    };
+    for w in events.windows(2) {
+        assert_ne!(text(&w[0]), text(&w[1]), "{w:?}");
+    }
+    let rechecks: usize = events
+        .iter()
+        .filter_map(|e| e.split("re-checked ").nth(1))
+        .filter_map(|r| r.split(' ').next()?.parse::<usize>().ok())
+        .sum();
+    assert!(rechecks >= 50, "{rechecks} re-checks counted: {events:#?}");
+    // The verdict first, then what failed (nothing here).
+    assert!(
+        events.last().unwrap().contains("verdict: PASS"),
+        "{events:#?}"
+    );
+
+    let figs = trilimb::report::log::figures(&bytes, "moving").unwrap();
+    assert_printable(&figs);
+    let path = figs.iter().find(|f| f.name == "cup_path").unwrap();
+    use trilimb::report::plot::Style;
+    for (panel, along) in path.panels.iter().zip([1usize, 2]) {
+        let outlines: Vec<&trilimb::report::plot::Series> = path_outlines(panel, Style::Outline);
+        assert_eq!(outlines.len(), 3, "{}: spawn, closest, last", panel.title);
+        // The capsule's real footprint: 2 x 15 mm across, 60 mm + 2 x 15 mm long, not a dot.
+        for o in &outlines {
+            let ext = |k: usize| {
+                let v = o.points.iter().map(|p| if k == 0 { p.0 } else { p.1 });
+                v.clone().fold(f64::NEG_INFINITY, f64::max) - v.fold(f64::INFINITY, f64::min)
+            };
+            assert!(
+                ext(0).max(ext(1)) > 0.029,
+                "{}: {:?}",
+                panel.title,
+                (ext(0), ext(1))
+            );
+        }
+        // It moved: the three outlines are not in one place.
+        let centre = |o: &trilimb::report::plot::Series| {
+            o.points
+                .iter()
+                .fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1))
+        };
+        let (a, b) = (centre(outlines[0]), centre(outlines[2]));
+        let n = outlines[0].points.len() as f64;
+        assert!(
+            ((a.0 - b.0) / n).hypot((a.1 - b.1) / n) > 0.01,
+            "{}",
+            panel.title
+        );
+        let surfaces = path_outlines(panel, Style::Surface);
+        // The wall in both views; the floor seen edge-on only from the side.
+        assert_eq!(surfaces.len(), along, "{}", panel.title);
+        let wall = surfaces
+            .iter()
+            .find(|s| s.label.starts_with("wall"))
+            .unwrap();
+        assert!(wall
+            .points
+            .iter()
+            .all(|p| (p.0 - wall.points[0].0).abs() < 1e-9));
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+fn path_outlines(
+    p: &trilimb::report::plot::Panel,
+    style: trilimb::report::plot::Style,
+) -> Vec<&trilimb::report::plot::Series> {
+    p.series.iter().filter(|s| s.style == style).collect()
+}
+
+/// The sweep figures: units on the swept axis, the summary's three bins, integer counts,
+/// and "no failures" rather than an empty chart when every run passed.
+#[test]
+fn sweep_figures_have_units_the_summarys_bins_and_say_no_failures() {
+    use trilimb::batch::sweep::RunLine;
+    let line = |seed: u64, latency: f64, passed: bool| -> RunLine {
+        serde_json::from_value(serde_json::json!({
+            "scenario": "s", "planner": "script", "seed": seed, "passed": passed,
+            "status": if passed { "pass" } else { "fail" },
+            "failed": if passed { vec![] } else { vec!["task_complete"] },
+            "drawn": {"perception_latency": latency, "position_offset": [latency, 0.0, 0.0]},
+            "measured": [], "sim_time": 1.0, "time_to_goal": null, "min_clearance": null,
+            "log": null, "timing": {"wall": 1.0, "plan_median": null},
+        }))
+        .unwrap_or_else(|e| panic!("{e}"))
+    };
+    let all_pass: Vec<RunLine> = (0..12)
+        .map(|i| line(i, 0.1 + 0.02 * i as f64, true))
+        .collect();
+    let figs = trilimb::report::sweep::figures(&all_pass);
+    assert_printable(&figs);
+    let success = figs.iter().find(|f| f.name == "sweep_success").unwrap();
+    let p = &success.panels[0];
+    assert_eq!(p.x_label, "perception_latency (s)");
+    assert_eq!(
+        p.series[0].points.len(),
+        trilimb::batch::sweep::CATEGORY_BINS
+    );
+    let offset = success
+        .panels
+        .iter()
+        .find(|p| p.x_label.starts_with("position_offset[0]"))
+        .unwrap();
+    assert_eq!(offset.x_label, "position_offset[0] x (m)");
+    let failures = figs.iter().find(|f| f.name == "sweep_failures").unwrap();
+    assert!(failures.panels[0]
+        .note
+        .as_deref()
+        .unwrap()
+        .starts_with("no failures"));
+    let mixed: Vec<RunLine> = (0..12)
+        .map(|i| line(i, 0.1 + 0.02 * i as f64, i % 3 != 0))
+        .collect();
+    let figs = trilimb::report::sweep::figures(&mixed);
+    let failures = figs.iter().find(|f| f.name == "sweep_failures").unwrap();
+    assert!(failures.panels[0].note.is_none() && failures.panels[0].integer_y);
+    assert_eq!(failures.panels[0].series[0].points, [(0.0, 4.0)]);
+    // Tick labels for people: no "-0".
+    assert_eq!(trilimb::report::plot::tick(-1e-17, 0.2), "0.0");
+    assert_eq!(trilimb::report::plot::tick(-0.25, 0.05), "-0.25");
+}

@@ -832,7 +832,7 @@ fn run_says_how_to_look_at_the_log_and_why_it_ended_early() {
     assert_eq!(o.status.code(), Some(0), "{out}");
     let inspect = format!("trilimb inspect {}", log.display());
     assert!(out.contains(&inspect), "{out}");
-    assert!(out.contains("foxglove/trilimb.layout.json"), "{out}");
+    assert!(out.contains("foxglove/trilimb-step.layout.json"), "{out}");
     assert!(out.contains("end_after_done"), "{out}");
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -172,6 +172,14 @@ impl RunObserver for LogSink {
             r.finish(verdict, metrics, time);
         }
     }
+    fn running_period(&self) -> Option<f64> {
+        self.recorder.as_ref().and_then(|r| r.running_period())
+    }
+    fn running(&mut self, verdict: &Verdict, time: f64) {
+        if let Some(r) = self.recorder.as_mut() {
+            r.running(verdict, time);
+        }
+    }
 }
 
 /// `path` as the file system resolves it (its folder canonical, when it exists).

@@ -24,6 +24,8 @@ pub struct RunArgs {
     /// Serve the run live on HOST:PORT (`--live`), paced at `rate` × real time.
     pub live: Option<String>,
     pub rate: f64,
+    /// s to wait for a live client before the run starts (`--wait-for-client`).
+    pub wait_for_client: Option<f64>,
 }
 
 /// `[ok]` or `[FAIL]`, padded so that the names after it line up.
@@ -40,6 +42,10 @@ pub fn run(args: &RunArgs) -> u8 {
     };
     let seed_used = args.seed.unwrap_or(sc.seed);
     let mut out = Out::default();
+    if args.wait_for_client.is_some() && args.live.is_none() {
+        say!("error: bad input: --wait-for-client needs --live");
+        return EXIT_BAD_INPUT;
+    }
     // The watchdog covers loading too.
     let budget = args.max_wall - started.elapsed().as_secs_f64();
     if budget <= 0.0 {
@@ -99,10 +105,34 @@ pub fn run(args: &RunArgs) -> u8 {
             sc.sim.control_rate
         );
     }
+    let stop = sink.as_ref().map_or_else(stop_flag, |s| s.stop_flag());
+    if let Some(rec) = bare
+        .as_mut()
+        .or_else(|| sink.as_mut().and_then(|s| s.recorder_mut()))
+    {
+        if let Some(wait) = args.wait_for_client {
+            // The clock starts when a client has subscribed: the run's wall-clock limit
+            // counts from its start, after the wait.
+            say!("live: waiting up to {wait} s for a client to subscribe");
+            let joined = rec.wait_for_client(wait);
+            say!(
+                "live: {}, the run starts",
+                if joined {
+                    "a client subscribed"
+                } else {
+                    "no client subscribed"
+                }
+            );
+        }
+        let deadline = std::time::Duration::try_from_secs_f64(budget)
+            .ok()
+            .and_then(|d| Instant::now().checked_add(d));
+        rec.live_limits(Some(stop.clone()), deadline);
+    }
     let opts = RunOptions {
         seed: args.seed,
         progress: args.progress,
-        stop: Some(sink.as_ref().map_or_else(stop_flag, |s| s.stop_flag())),
+        stop: Some(stop),
         max_wall: Some(budget),
         operator,
     };
@@ -165,8 +195,9 @@ pub fn run(args: &RunArgs) -> u8 {
     if let Some(Ok(path)) = &log {
         out.line(&format!("  log: {}", path.display()));
         out.line(&format!(
-            "  next: trilimb inspect {}   or open it in Foxglove (File > Open local file; layout foxglove/trilimb.layout.json)",
-            path.display()
+            "  next: trilimb inspect {}   or open it in Foxglove or Lichtblick (File > Open local file; layout {}; time display: seconds)",
+            path.display(),
+            crate::record::layout(&sc)
         ));
     }
     let code = if r.verdict.passed() {

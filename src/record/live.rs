@@ -1,35 +1,30 @@
 //! `trilimb run --live`: the run served over the Foxglove WebSocket protocol (the SDK's
 //! server, on the recorder's context: the same channels as the file), paced to real time or
-//! a factor of it, with simulated time broadcast so clients show seconds. A client may
-//! publish (JSON) on [`OPERATOR_TOPIC`] to drop an obstacle into the running world, or on
-//! [`CLICKED_POINT_TOPIC`] (Lichtblick's "publish point" tool) to drop a ball where it
-//! clicked. The listener runs on the server's own runtime and only pushes into the run's
-//! [`OperatorInbox`]; the run spawns the obstacle at its next physics step, perception
-//! reports it one latency later, and the planner answers it like any other.
+//! a factor of it, with simulated time broadcast so clients show seconds. A client that
+//! subscribes late gets the run's setup again (see `record::latch`); with
+//! `--wait-for-client` the run starts only once a client has subscribed. Operators drop
+//! obstacles and get answers (see [`super::operator`]). The listener runs on the server's
+//! own runtime and only hands data to the run's thread: the obstacles to the run's
+//! [`OperatorInbox`], the answers and subscriptions to [`Shared`].
 
+use super::messages::OperatorOutcome;
+use super::operator::{self, Names, Refusal, CLICKED_POINT_TOPIC, OPERATOR_TOPIC};
 use crate::model::RobotModel;
 use crate::run::{OperatorInbox, Snapshot};
-use crate::scenario::{ObstacleShape, ObstacleSpec};
-use foxglove::websocket::{Capability, Client, ClientChannel, ServerListener};
-use foxglove::{Context, WebSocketServerHandle};
-use nalgebra::{Isometry3, Point3, UnitQuaternion};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use foxglove::websocket::{Capability, ChannelView, Client, ClientChannel, ServerListener};
+use foxglove::{ChannelId, Context, SinkId, WebSocketServerHandle};
+use nalgebra::Isometry3;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-/// Where a client drops an obstacle: `{"shape": "sphere", "radius": 0.03, "xyz": [x, y, z]}`
-/// (also `"box"` with `"size": [x, y, z]`, `"capsule"` with `radius` and `length`; optional
-/// `"name"`, `"rpy_deg"`, `"frame_id"`).
-pub const OPERATOR_TOPIC: &str = "/operator/obstacle";
-/// A `geometry_msgs/PointStamped` as JSON: a ball of [`CLICKED_BALL_RADIUS`] is dropped
-/// resting on the clicked point.
-pub const CLICKED_POINT_TOPIC: &str = "/clicked_point";
-/// m
-pub const CLICKED_BALL_RADIUS: f64 = 0.03;
-/// Friction of a dropped obstacle (the scenario files' default).
-pub const OPERATOR_FRICTION: f64 = 0.8;
-/// m: the largest obstacle an operator may drop (any dimension).
-pub const MAX_OPERATOR_SIZE: f64 = 1.0;
+pub use super::operator::CLICKED_BALL_RADIUS;
+
+/// The longest the run sleeps at once while pacing or waiting for a client: it looks at
+/// the stop flag and the wall-clock limit this often.
+pub const SLEEP_SLICE: Duration = Duration::from_millis(20);
+/// s: how long `--wait-for-client` waits when it is given no number.
+pub const DEFAULT_CLIENT_WAIT: f64 = 60.0;
 
 /// How to serve a run live.
 #[derive(Debug, Clone)]
@@ -73,8 +68,10 @@ pub fn serve(rec: &mut super::Recorder, addr: &str, rate: f64) -> Result<Operato
     let opts = LiveOptions::parse(addr, rate)?;
     let port = rec.serve_live(&opts)?;
     say!(
-        "live: ws://{}:{port} (Foxglove WebSocket; publish JSON on {OPERATOR_TOPIC} or {CLICKED_POINT_TOPIC} to drop an obstacle), {}",
+        "live: ws://{}:{port} (Foxglove WebSocket; drop an obstacle by publishing JSON such as {} on {OPERATOR_TOPIC}, answers on {}), {}",
         opts.host,
+        r#"{"shape": "sphere", "radius": 0.03, "xyz": [0.25, 0.2, 0.2]}"#,
+        operator::STATUS_TOPIC,
         if opts.rate > 0.0 {
             format!("paced at {}x real time", opts.rate)
         } else {
@@ -85,8 +82,35 @@ pub fn serve(rec: &mut super::Recorder, addr: &str, rate: f64) -> Result<Operato
         .ok_or_else(|| "live view not started".into())
 }
 
-/// World poses of the named frames of the last tick (to place a clicked point).
-type Frames = Arc<Mutex<Vec<(String, Isometry3<f64>)>>>;
+/// An operator message's answer, waiting for the run's thread to log it.
+#[derive(Debug, Clone)]
+pub struct Answer {
+    pub request: u64,
+    pub topic: String,
+    pub name: String,
+    /// None: accepted, waiting for its spawn.
+    pub refusal: Option<Refusal>,
+    /// The obstacle an accepted drop asked for.
+    pub spec: Option<crate::scenario::ObstacleSpec>,
+}
+
+/// What the server's listener and the run's thread share.
+#[derive(Default)]
+pub struct Shared {
+    /// World poses of `world` and every link at the last tick (to place a drop).
+    frames: Vec<(String, Isometry3<f64>)>,
+    names: Names,
+    /// Drops accepted so far (for default names).
+    drops: usize,
+    /// Operator messages received so far.
+    requests: u64,
+    /// Refusals not yet logged.
+    refused: Vec<Answer>,
+    /// Accepted drops waiting for their spawn.
+    accepted: Vec<Answer>,
+    /// (client's sink, channel) subscriptions not yet answered with the latched setup.
+    subscriptions: Vec<(SinkId, ChannelId)>,
+}
 
 /// A running live view.
 pub struct Live {
@@ -94,19 +118,29 @@ pub struct Live {
     rate: f64,
     /// Wall clock and simulated time (s) of the first tick.
     origin: Option<(Instant, f64)>,
-    frames: Frames,
+    shared: Arc<Mutex<Shared>>,
+    subscribed: Arc<AtomicBool>,
     inbox: OperatorInbox,
+    /// Pacing stops sleeping at once when this is set (a signal) or past the deadline.
+    stop: Option<Arc<AtomicBool>>,
+    deadline: Option<Instant>,
+}
+
+fn lock(m: &Mutex<Shared>) -> std::sync::MutexGuard<'_, Shared> {
+    // A panic elsewhere cannot leave `Shared` half-changed in a way that matters here.
+    m.lock().unwrap_or_else(|p| p.into_inner())
 }
 
 impl Live {
     /// Starts the server on `ctx`.
     pub fn start(ctx: &Arc<Context>, opts: &LiveOptions) -> Result<Live, String> {
         let inbox: OperatorInbox = Arc::default();
-        let frames: Frames = Arc::default();
+        let shared: Arc<Mutex<Shared>> = Arc::default();
+        let subscribed: Arc<AtomicBool> = Arc::default();
         let listener = Arc::new(Operator {
             inbox: inbox.clone(),
-            frames: frames.clone(),
-            dropped: AtomicUsize::new(0),
+            shared: shared.clone(),
+            subscribed: subscribed.clone(),
         });
         let server = ctx
             .websocket_server()
@@ -121,8 +155,11 @@ impl Live {
             server,
             rate: opts.rate,
             origin: None,
-            frames,
+            shared,
+            subscribed,
             inbox,
+            stop: None,
+            deadline: None,
         })
     }
 
@@ -134,25 +171,88 @@ impl Live {
         self.inbox.clone()
     }
 
-    /// Paces the run, broadcasts its time and keeps the frames for clicked points.
+    /// Pacing honours `stop` and the wall-clock `deadline` (a run's `--max-wall`).
+    pub fn limits(&mut self, stop: Option<Arc<AtomicBool>>, deadline: Option<Instant>) {
+        self.stop = stop;
+        self.deadline = deadline;
+    }
+
+    /// Whether a client has subscribed to a channel.
+    pub fn subscribed(&self) -> bool {
+        self.subscribed.load(Ordering::Relaxed)
+    }
+
+    fn must_stop(&self) -> bool {
+        self.stop
+            .as_ref()
+            .is_some_and(|s| s.load(Ordering::Relaxed))
+            || self.deadline.is_some_and(|d| Instant::now() >= d)
+    }
+
+    /// Waits until a client has subscribed, `timeout` s have passed, or the run must stop;
+    /// true if a client subscribed.
+    pub fn wait_for_client(&self, timeout: f64) -> bool {
+        let until = Duration::try_from_secs_f64(timeout.max(0.0))
+            .ok()
+            .and_then(|d| Instant::now().checked_add(d));
+        while !self.subscribed() && !self.must_stop() {
+            let now = Instant::now();
+            if until.is_some_and(|u| now >= u) {
+                break;
+            }
+            std::thread::sleep(SLEEP_SLICE);
+        }
+        self.subscribed()
+    }
+
+    /// The scenario's obstacle names: drops may not reuse them.
+    pub fn reserve<'a>(&self, names: impl IntoIterator<Item = &'a str>) {
+        lock(&self.shared).names.reserve(names);
+    }
+
+    /// Paces the run, broadcasts its time and keeps the frames drops are placed in.
     pub fn tick(&mut self, model: &RobotModel, tick: &Snapshot) {
         let t = tick.time;
         let (wall0, t0) = *self.origin.get_or_insert((Instant::now(), t));
         if self.rate > 0.0 {
-            let due = wall0 + Duration::from_secs_f64(((t - t0) / self.rate).max(0.0));
-            let now = Instant::now();
-            if due > now {
-                std::thread::sleep(due - now);
+            // None: further than the clock can count (a tiny rate): sleep until stopped.
+            let due = Duration::try_from_secs_f64(((t - t0) / self.rate).max(0.0))
+                .ok()
+                .and_then(|d| wall0.checked_add(d));
+            while !self.must_stop() {
+                let now = Instant::now();
+                let left = match due {
+                    Some(d) if d <= now => break,
+                    Some(d) => d - now,
+                    None => SLEEP_SLICE,
+                };
+                std::thread::sleep(left.min(SLEEP_SLICE));
             }
         }
         self.server.broadcast_time(super::messages::nanos(t));
-        if let Ok(mut f) = self.frames.lock() {
-            f.clear();
-            f.push(("world".into(), Isometry3::identity()));
-            for (l, p) in model.links.iter().zip(tick.link_poses) {
-                f.push((l.name.clone(), *p));
-            }
+        let mut s = lock(&self.shared);
+        s.frames.clear();
+        s.frames.push(("world".into(), Isometry3::identity()));
+        for (l, p) in model.links.iter().zip(tick.link_poses) {
+            s.frames.push((l.name.clone(), *p));
         }
+    }
+
+    /// Subscriptions made since the last call.
+    pub fn take_subscriptions(&self) -> Vec<(SinkId, ChannelId)> {
+        std::mem::take(&mut lock(&self.shared).subscriptions)
+    }
+
+    /// Refusals not yet logged.
+    pub fn take_refusals(&self) -> Vec<Answer> {
+        std::mem::take(&mut lock(&self.shared).refused)
+    }
+
+    /// The accepted drop an obstacle that just spawned answers, if it is one.
+    pub fn spawned(&self, name: &str) -> Option<Answer> {
+        let mut s = lock(&self.shared);
+        let i = s.accepted.iter().position(|a| a.name == name)?;
+        Some(s.accepted.remove(i))
     }
 
     /// The run is over: clients get a moment to receive the verdict.
@@ -166,187 +266,72 @@ impl Live {
     }
 }
 
-/// The server's listener: turns client publishes into obstacles in the inbox.
+/// The server's listener: turns client publishes into obstacles in the inbox and answers,
+/// and notes subscriptions.
 struct Operator {
     inbox: OperatorInbox,
-    frames: Frames,
-    dropped: AtomicUsize,
+    shared: Arc<Mutex<Shared>>,
+    subscribed: Arc<AtomicBool>,
 }
 
 impl ServerListener for Operator {
     fn on_message_data(&self, _client: Client, channel: &ClientChannel, payload: &[u8]) {
-        let n = self.dropped.load(Ordering::Relaxed) + 1;
-        let frames = self.frames.lock().map(|f| f.clone()).unwrap_or_default();
-        match parse_drop(&channel.topic, payload, &frames, n) {
+        let topic = channel.topic.as_str();
+        if topic != OPERATOR_TOPIC && topic != CLICKED_POINT_TOPIC {
+            return; // not for the operator (e.g. a client's own /initialpose)
+        }
+        let mut s = lock(&self.shared);
+        s.requests += 1;
+        let request = s.requests;
+        let mut answer = Answer {
+            request,
+            topic: topic.to_string(),
+            name: String::new(),
+            refusal: None,
+            spec: None,
+        };
+        let n = s.drops + 1;
+        let parsed = match operator::parse_drop(topic, payload, &s.frames, n) {
             Ok(Some(spec)) => {
-                self.dropped.store(n, Ordering::Relaxed);
+                answer.name = spec.name.clone();
+                s.names.take(&spec.name).map(|()| Some(spec))
+            }
+            other => other,
+        };
+        match parsed {
+            Ok(None) => {}
+            Ok(Some(spec)) => {
+                s.drops = n;
+                answer.spec = Some(spec.clone());
+                s.accepted.push(answer);
                 if let Ok(mut v) = self.inbox.lock() {
                     v.push(spec);
                 }
             }
-            Ok(None) => {}
-            Err(e) => say!("live: ignored a message on {}: {e}", channel.topic),
-        }
-    }
-}
-
-#[derive(serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Drop {
-    #[serde(default)]
-    name: Option<String>,
-    shape: ObstacleShape,
-    #[serde(default)]
-    radius: Option<f64>,
-    #[serde(default)]
-    size: Option<[f64; 3]>,
-    #[serde(default)]
-    length: Option<f64>,
-    xyz: [f64; 3],
-    #[serde(default)]
-    rpy_deg: [f64; 3],
-    #[serde(default)]
-    frame_id: Option<String>,
-}
-
-#[derive(serde::Deserialize)]
-struct PointStamped {
-    #[serde(default)]
-    header: Option<Header>,
-    point: Xyz,
-}
-
-#[derive(serde::Deserialize)]
-struct Header {
-    #[serde(default)]
-    frame_id: String,
-}
-
-#[derive(serde::Deserialize)]
-struct Xyz {
-    x: f64,
-    y: f64,
-    z: f64,
-}
-
-fn to_world(
-    frames: &[(String, Isometry3<f64>)],
-    frame: &str,
-    p: [f64; 3],
-) -> Result<[f64; 3], String> {
-    if frame.is_empty() || frame == "world" {
-        return Ok(p);
-    }
-    let f = frames
-        .iter()
-        .find(|(n, _)| n == frame)
-        .ok_or_else(|| format!("unknown frame '{frame}'"))?;
-    let w = f.1 * Point3::from(p);
-    Ok([w.x, w.y, w.z])
-}
-
-/// The obstacle a client message asks for (`n`: its number among the operator's drops,
-/// for its default name). Ok(None): a topic that drops nothing.
-pub fn parse_drop(
-    topic: &str,
-    payload: &[u8],
-    frames: &[(String, Isometry3<f64>)],
-    n: usize,
-) -> Result<Option<ObstacleSpec>, String> {
-    let spec = match topic {
-        OPERATOR_TOPIC => {
-            let d: Drop = serde_json::from_slice(payload).map_err(|e| e.to_string())?;
-            let xyz = to_world(frames, d.frame_id.as_deref().unwrap_or(""), d.xyz)?;
-            let mut rpy = d.rpy_deg;
-            if let Some(frame) = d
-                .frame_id
-                .as_deref()
-                .filter(|f| !f.is_empty() && *f != "world")
-            {
-                // An orientation given in a link frame, turned into the world's.
-                let f = frames
-                    .iter()
-                    .find(|(n, _)| n == frame)
-                    .map(|f| f.1.rotation);
-                let r = f.unwrap_or_else(UnitQuaternion::identity)
-                    * UnitQuaternion::from_euler_angles(
-                        rpy[0].to_radians(),
-                        rpy[1].to_radians(),
-                        rpy[2].to_radians(),
-                    );
-                let (a, b, c) = r.euler_angles();
-                rpy = [a.to_degrees(), b.to_degrees(), c.to_degrees()];
-            }
-            ObstacleSpec {
-                name: d.name.unwrap_or_else(|| format!("operator_{n}")),
-                shape: d.shape,
-                radius: d.radius,
-                size: d.size,
-                length: d.length,
-                spawn: 0.0,
-                spawn_jitter: 0.0,
-                despawn: None,
-                xyz,
-                rpy_deg: rpy,
-                path: Vec::new(),
-                friction: OPERATOR_FRICTION,
-                mass: None,
-                velocity: None,
-            }
-        }
-        CLICKED_POINT_TOPIC => {
-            let p: PointStamped = serde_json::from_slice(payload).map_err(|e| e.to_string())?;
-            let frame = p.header.map(|h| h.frame_id).unwrap_or_default();
-            let at = to_world(frames, &frame, [p.point.x, p.point.y, p.point.z])?;
-            ObstacleSpec {
-                name: format!("operator_{n}"),
-                shape: ObstacleShape::Sphere,
-                radius: Some(CLICKED_BALL_RADIUS),
-                size: None,
-                length: None,
-                spawn: 0.0,
-                spawn_jitter: 0.0,
-                despawn: None,
-                xyz: [at[0], at[1], at[2] + CLICKED_BALL_RADIUS],
-                rpy_deg: [0.0; 3],
-                path: Vec::new(),
-                friction: OPERATOR_FRICTION,
-                mass: None,
-                velocity: None,
-            }
-        }
-        _ => return Ok(None),
-    };
-    check(&spec)?;
-    Ok(Some(spec))
-}
-
-fn check(s: &ObstacleSpec) -> Result<(), String> {
-    let dim = |what: &str, v: Option<f64>| match v {
-        Some(x) if x.is_finite() && x > 0.0 && x <= MAX_OPERATOR_SIZE => Ok(()),
-        Some(x) => Err(format!(
-            "{what} {x}: expected a size in (0, {MAX_OPERATOR_SIZE}] m"
-        )),
-        None => Err(format!("a {:?} needs {what}", s.shape).to_lowercase()),
-    };
-    match s.shape {
-        ObstacleShape::Sphere => dim("radius", s.radius)?,
-        ObstacleShape::Capsule | ObstacleShape::Cylinder => {
-            dim("radius", s.radius)?;
-            dim("length", s.length)?;
-        }
-        ObstacleShape::Box => {
-            let z = s.size.ok_or("a box needs size")?;
-            for v in z {
-                dim("size", Some(v))?;
+            Err(r) => {
+                say!(
+                    "live: refused operator message {request} on {topic}: {}",
+                    r.reason
+                );
+                answer.refusal = Some(r);
+                s.refused.push(answer);
             }
         }
     }
-    if !s.xyz.iter().chain(&s.rpy_deg).all(|v| v.is_finite()) {
-        return Err("xyz and rpy_deg must be finite".into());
+
+    fn on_subscribe(&self, client: Client, channel: ChannelView) {
+        if let Some(sink) = client.sink_id() {
+            lock(&self.shared).subscriptions.push((sink, channel.id()));
+        }
+        self.subscribed.store(true, Ordering::Relaxed);
     }
-    if s.name.is_empty() {
-        return Err("empty name".into());
+}
+
+impl Answer {
+    /// The outcome of an answer whose obstacle spawned (`Accepted`) or was refused.
+    pub fn outcome(&self) -> OperatorOutcome {
+        self.refusal
+            .as_ref()
+            .map_or(OperatorOutcome::Accepted, |r| r.outcome)
     }
-    Ok(())
 }

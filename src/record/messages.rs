@@ -131,6 +131,9 @@ pub struct PlannerProgress {
     /// Index of the planning phase (two-grade: the first grade's inner run).
     pub phase: u64,
     pub generation: u64,
+    /// The generation's place among all of the run's generations (from 0): a plot's x
+    /// axis, as every generation of one search shares its simulated time.
+    pub index: u64,
     pub best: f64,
     pub mean: f64,
     pub worst: f64,
@@ -190,19 +193,31 @@ pub struct Criterion {
     pub expected: String,
 }
 
-/// The verdict, once, at the end of the run, on `/verdict`.
+/// The verdict, once, at the end of the run, on `/verdict` (and as the criteria stand, from
+/// t = 0, on `/verdict/running`, whose last message is the verdict).
 #[derive(Debug, Clone, Encode)]
 pub struct Verdict {
-    pub timestamp: Timestamp,
-    /// pass, fail, physics_diverged, interrupted, timeout, infeasible
+    /// pass, fail, physics_diverged, interrupted, timeout, infeasible; `running` while the
+    /// run goes on (first, so a client shows it first)
     pub status: String,
     pub passed: bool,
     /// Why the run stopped early (empty: it did not).
     pub reason: String,
     pub criteria: Vec<Criterion>,
+    pub timestamp: Timestamp,
 }
 
 impl Verdict {
+    /// The verdict as the criteria stand while the run goes on: status `running`,
+    /// `passed` whether every criterion holds so far.
+    pub fn running(timestamp: Timestamp, v: &crate::verdict::Verdict) -> Verdict {
+        Verdict {
+            status: "running".into(),
+            passed: v.criteria.iter().all(|c| c.passed),
+            ..Verdict::new(timestamp, v)
+        }
+    }
+
     pub fn new(timestamp: Timestamp, v: &crate::verdict::Verdict) -> Verdict {
         Verdict {
             timestamp,
@@ -221,4 +236,61 @@ impl Verdict {
                 .collect(),
         }
     }
+}
+
+/// What became of one operator message (clients show the number and the name).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Encode)]
+pub enum OperatorOutcome {
+    /// The obstacle is in the world (`spawn_time` says since when).
+    Accepted,
+    /// Not JSON, or JSON of the wrong shape (a field of the wrong type, an unknown field).
+    Malformed,
+    /// A field the shape needs is missing.
+    Missing,
+    /// A size outside the operator's bounds, or a number that is not finite.
+    OutOfBounds,
+    /// A name already in the world or dropped before.
+    DuplicateName,
+    /// A `frame_id` the run has no frame of.
+    UnknownFrame,
+}
+
+/// The answer to one operator message, on `/operator/status`.
+#[derive(Debug, Clone, Encode)]
+pub struct OperatorReply {
+    pub timestamp: Timestamp,
+    /// The message's number among every operator message the run received (from 1).
+    pub request: u64,
+    /// The topic it came on.
+    pub topic: String,
+    pub outcome: OperatorOutcome,
+    pub accepted: bool,
+    /// The obstacle's name (empty when the message named none and was refused).
+    pub name: String,
+    /// s of simulated time at which the obstacle appeared (absent: refused).
+    pub spawn_time: Option<f64>,
+    /// Why it was refused, for people (empty when accepted).
+    pub reason: String,
+}
+
+/// An obstacle an operator dropped, as the run placed it (world frame), on
+/// `/operator/obstacle`. A client publishes the same fields as JSON to drop one (see
+/// `record::operator`).
+#[derive(Debug, Clone, Encode)]
+pub struct OperatorObstacle {
+    pub name: String,
+    /// sphere, box, capsule or cylinder
+    pub shape: String,
+    /// m (sphere, capsule, cylinder)
+    pub radius: Option<f64>,
+    /// m, a box's x, y, z sides (empty: not a box)
+    pub size: Vec<f64>,
+    /// m (capsule, cylinder)
+    pub length: Option<f64>,
+    /// m, world
+    pub xyz: [f64; 3],
+    /// deg, roll-pitch-yaw in the world
+    pub rpy_deg: [f64; 3],
+    /// The frame `xyz` is given in (empty or `world`: the world)
+    pub frame_id: String,
 }

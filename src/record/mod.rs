@@ -8,9 +8,12 @@
 pub mod clearance;
 pub mod decode;
 pub mod inspect;
+pub mod latch;
 pub mod live;
 pub mod messages;
 mod observer;
+pub use observer::event_text;
+pub mod operator;
 pub mod scene;
 
 use crate::model::RobotModel;
@@ -55,6 +58,27 @@ pub mod topic {
     pub const COMPLIANCE: &str = "/compliance";
     pub const OBJECTIVE: &str = "/plan/objective";
     pub const VERDICT: &str = "/verdict";
+    /// The verdict as the criteria stand, from t = 0 (`SCENE_PERIOD` apart), then final.
+    pub const RUNNING_VERDICT: &str = "/verdict/running";
+    pub use super::operator::{OPERATOR_TOPIC as OPERATOR, STATUS_TOPIC as OPERATOR_STATUS};
+}
+
+/// The Foxglove/Lichtblick layout (in the repository's `foxglove/` folder) for a kind of
+/// run: a climb, a reach, or a scripted step (also a plain stand).
+pub fn layout(sc: &Scenario) -> &'static str {
+    if sc.task.climb.is_some() {
+        "foxglove/trilimb-climb.layout.json"
+    } else if sc.task.reach.is_some() {
+        "foxglove/trilimb-reach.layout.json"
+    } else {
+        "foxglove/trilimb-step.layout.json"
+    }
+}
+
+/// The operator's channels (live view only).
+struct OperatorChannels {
+    status: Channel<OperatorReply>,
+    obstacle: Channel<OperatorObstacle>,
 }
 
 /// One run's channels, built on the run's own context.
@@ -72,6 +96,8 @@ struct Channels {
     compliance: Channel<Compliance>,
     objective: Channel<Objective>,
     verdict: Channel<messages::Verdict>,
+    running: Channel<messages::Verdict>,
+    operator: Option<OperatorChannels>,
 }
 
 impl Channels {
@@ -90,6 +116,8 @@ impl Channels {
             compliance: ctx.channel_builder(topic::COMPLIANCE).build(),
             objective: ctx.channel_builder(topic::OBJECTIVE).build(),
             verdict: ctx.channel_builder(topic::VERDICT).build(),
+            running: ctx.channel_builder(topic::RUNNING_VERDICT).build(),
+            operator: None,
         }
     }
 }
@@ -115,6 +143,10 @@ pub struct Recorder {
     /// m, the scenario's `min_clearance`.
     criterion: Option<f64>,
     live: Option<live::Live>,
+    /// What a late client is sent again (live view only).
+    latch: Option<latch::Latch>,
+    /// GA generations logged so far.
+    generations: u64,
     error: Option<String>,
 }
 
@@ -176,6 +208,8 @@ impl Recorder {
             shapes: None,
             criterion: None,
             live: None,
+            latch: None,
+            generations: 0,
             error: None,
         }
     }
@@ -186,7 +220,31 @@ impl Recorder {
         let l = live::Live::start(&self.ctx, opts)?;
         let port = l.port();
         self.live = Some(l);
+        self.latch = Some(latch::Latch::default());
+        self.ch.operator = Some(OperatorChannels {
+            status: self.ctx.channel_builder(topic::OPERATOR_STATUS).build(),
+            obstacle: self.ctx.channel_builder(topic::OPERATOR).build(),
+        });
         Ok(port)
+    }
+
+    /// Pacing of a live view stops when `stop` is set or at `deadline` (`--max-wall`).
+    pub fn live_limits(
+        &mut self,
+        stop: Option<Arc<std::sync::atomic::AtomicBool>>,
+        deadline: Option<std::time::Instant>,
+    ) {
+        if let Some(l) = self.live.as_mut() {
+            l.limits(stop, deadline);
+        }
+    }
+
+    /// `--wait-for-client`: waits until a live client has subscribed (true), `timeout` s
+    /// have passed or the run must stop (false). True at once without a live view.
+    pub fn wait_for_client(&self, timeout: f64) -> bool {
+        self.live
+            .as_ref()
+            .is_none_or(|l| l.wait_for_client(timeout))
     }
 
     /// Where the operator's obstacles arrive (live view only): hand it to
@@ -247,9 +305,10 @@ impl Recorder {
     fn write_scene(&mut self, model: &RobotModel, tick: &Snapshot) {
         self.last_scene = tick.time;
         if let Some(b) = &self.scene {
-            if self.ch.scene.has_sinks() {
+            if self.ch.scene.has_sinks() || self.latch.is_some() {
                 let msg = b.build(model, tick.time, &self.state, tick.obstacles);
-                self.ch.scene.log_with_time(&msg, nanos(tick.time));
+                let last = self.latch.as_mut().map(|l| &mut l.scene);
+                latch::log(&self.ch.scene, last, &msg, nanos(tick.time));
             }
         }
     }
@@ -322,13 +381,20 @@ impl Recorder {
                         frame_id: "world".into(),
                         poses,
                     };
-                    self.ch.cup_path.log_with_time(&msg, ns);
+                    let last = self.latch.as_mut().map(|l| &mut l.cup_path);
+                    latch::log(&self.ch.cup_path, last, &msg, ns);
                 }
-                Telemetry::Generation(g) => self.ch.planner.log_with_time(
+                Telemetry::Generation(g) => latch::log(
+                    &self.ch.planner,
+                    self.latch.as_mut().map(|l| &mut l.planner),
                     &PlannerProgress {
                         timestamp: ts,
                         phase: g.phase as u64,
                         generation: g.generation as u64,
+                        index: {
+                            self.generations += 1;
+                            self.generations - 1
+                        },
                         best: g.best,
                         mean: g.mean,
                         worst: g.worst,
@@ -359,7 +425,9 @@ impl Recorder {
                 Telemetry::Objective(o) => {
                     let r = o.base.rotation.quaternion();
                     let v = o.base.translation.vector;
-                    self.ch.objective.log_with_time(
+                    latch::log(
+                        &self.ch.objective,
+                        self.latch.as_mut().map(|l| &mut l.objective),
                         &Objective {
                             timestamp: ts,
                             base_position: [v.x, v.y, v.z],

@@ -61,12 +61,17 @@ impl RunObserver for Recorder {
                 self.fail(e);
             }
         }
-        self.ch.robot_description.log_with_time(
+        latch::log(
+            &self.ch.robot_description,
+            self.latch.as_mut().map(|l| &mut l.robot_description),
             &RobotDescription {
                 data: model.urdf_text.clone(),
             },
             nanos(first.time),
         );
+        if let Some(l) = &self.live {
+            l.reserve(world.obstacles.iter().map(|o| o.name.as_str()));
+        }
         self.scene = Some(SceneBuilder::new(&world.surfaces));
         self.shapes = Some(clearance::LinkShapes::new(model));
         self.criterion = sc.criteria.min_clearance;
@@ -86,6 +91,7 @@ impl RunObserver for Recorder {
         if let Some(l) = self.live.as_mut() {
             l.tick(model, tick);
         }
+        self.serve_clients(t);
         if self.ch.tf.has_sinks() {
             if let Some(tf) = self.transforms(model, tick) {
                 self.ch.tf.log_with_time(&tf, ns);
@@ -136,7 +142,9 @@ impl RunObserver for Recorder {
         }
         self.log_clearance(model, tick);
         if let Some(pb) = &tick.output.planned_base {
-            self.ch.plan.log_with_time(
+            latch::log(
+                &self.ch.plan,
+                self.latch.as_mut().map(|l| &mut l.plan),
                 &PosesInFrame {
                     timestamp: Some(ts),
                     frame_id: "world".into(),
@@ -177,39 +185,132 @@ impl RunObserver for Recorder {
             EventKind::Sim(SimEvent::PhysicsDiverged { .. }) => Level::Error,
             _ => Level::Info,
         };
-        self.ch
-            .events
-            .log_with_time(&log(e.time, level, e.kind.to_string()), nanos(e.time));
+        self.log_event(e.time, level, e.kind.to_string());
+        if let EventKind::Sim(SimEvent::ObstacleSpawned { name }) = &e.kind {
+            self.answer_spawn(name, e.time);
+        }
     }
 
     fn finish(&mut self, verdict: &crate::verdict::Verdict, _metrics: &Metrics, time: f64) {
         let ns = nanos(time);
-        for c in verdict.criteria.iter().filter(|c| !c.passed) {
-            let message = format!(
-                "criterion {} failed: {} (expected {})",
-                c.name, c.measured, c.expected
-            );
-            self.ch
-                .events
-                .log_with_time(&log(time, Level::Error, message), ns);
-        }
+        // The verdict first, then what failed.
         let level = if verdict.status == Status::Pass {
             Level::Info
         } else {
             Level::Error
         };
         let label = verdict.status.label();
-        self.ch
-            .events
-            .log_with_time(&log(time, level, format!("verdict: {label}")), ns);
-        self.ch
-            .verdict
-            .log_with_time(&messages::Verdict::new(stamp(time), verdict), ns);
+        self.log_event(time, level, format!("verdict: {label}"));
+        for c in verdict.criteria.iter().filter(|c| !c.passed) {
+            let message = format!(
+                "criterion {} failed: {} (expected {})",
+                c.name, c.measured, c.expected
+            );
+            self.log_event(time, Level::Error, message);
+        }
+        let msg = messages::Verdict::new(stamp(time), verdict);
+        latch::log(
+            &self.ch.verdict,
+            self.latch.as_mut().map(|l| &mut l.verdict),
+            &msg,
+            ns,
+        );
+        latch::log(
+            &self.ch.running,
+            self.latch.as_mut().map(|l| &mut l.running),
+            &msg,
+            ns,
+        );
+        self.serve_clients(time);
         if let Some(l) = self.live.as_mut() {
             l.finished(time);
         }
         if let Err(e) = self.close() {
             self.fail(e);
+        }
+    }
+
+    fn running_period(&self) -> Option<f64> {
+        Some(SCENE_PERIOD)
+    }
+
+    fn running(&mut self, verdict: &crate::verdict::Verdict, time: f64) {
+        let msg = messages::Verdict::running(stamp(time), verdict);
+        let last = self.latch.as_mut().map(|l| &mut l.running);
+        latch::log(&self.ch.running, last, &msg, nanos(time));
+    }
+}
+
+/// An event as people read it on `/events`: the simulated time first, in seconds from
+/// the run's start (the one time format of trilimb's output), then what happened.
+pub fn event_text(time: f64, message: &str) -> String {
+    format!("[{time:.3} s] {message}")
+}
+
+impl Recorder {
+    fn log_event(&mut self, time: f64, level: Level, message: String) {
+        let msg = log(time, level, event_text(time, &message));
+        let ns = nanos(time);
+        self.ch.events.log_with_time(&msg, ns);
+        if let Some(l) = self.latch.as_mut() {
+            l.event(&msg, ns);
+        }
+    }
+
+    /// A live view's clients: the latched setup to each new subscription, and the answers
+    /// to refused operator messages.
+    fn serve_clients(&mut self, time: f64) {
+        let Some(l) = &self.live else {
+            return;
+        };
+        let subscriptions = l.take_subscriptions();
+        let refused = l.take_refusals();
+        if let Some(latch) = &self.latch {
+            for (sink, channel) in subscriptions {
+                latch.resend(&self.ch, sink, channel);
+            }
+        }
+        for a in refused {
+            self.answer(&a, None, time);
+        }
+    }
+
+    /// An obstacle spawned at `time`: the answer to the drop that asked for it, if any, and
+    /// its record on `/operator/obstacle`.
+    fn answer_spawn(&mut self, name: &str, time: f64) {
+        let Some(a) = self.live.as_ref().and_then(|l| l.spawned(name)) else {
+            return;
+        };
+        self.answer(&a, Some(time), time);
+    }
+
+    fn answer(&mut self, a: &live::Answer, spawned: Option<f64>, time: f64) {
+        let Some(op) = &self.ch.operator else {
+            return;
+        };
+        let ns = nanos(time);
+        let reply = OperatorReply {
+            timestamp: stamp(time),
+            request: a.request,
+            topic: a.topic.clone(),
+            outcome: a.outcome(),
+            accepted: a.refusal.is_none(),
+            name: a.name.clone(),
+            spawn_time: spawned,
+            reason: a
+                .refusal
+                .as_ref()
+                .map(|r| r.reason.clone())
+                .unwrap_or_default(),
+        };
+        latch::log(
+            &op.status,
+            self.latch.as_mut().map(|l| &mut l.status),
+            &reply,
+            ns,
+        );
+        if let (Some(_), Some(spec)) = (spawned, &a.spec) {
+            op.obstacle.log_with_time(&operator::echo(spec), ns);
         }
     }
 }

@@ -2,9 +2,8 @@
 
 use super::plot::{Figure, HLine, Panel, Series, Style};
 use crate::record::{decode, topic};
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use serde_json::Value;
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 
 fn f(v: &Value) -> f64 {
     v.as_f64().unwrap_or(f64::NAN)
@@ -49,7 +48,7 @@ pub fn figures(bytes: &[u8], scenario: &str) -> Result<Vec<Figure>, String> {
         let tf = on(topic::TF);
         let scenes = on(topic::SCENE);
         let plans = on(topic::CUP_PATH);
-        out.push(path_figure(&tf, &scenes, &plans, l, scenario));
+        out.push(super::path::figure(&tf, &scenes, &plans, &cl, l, scenario));
     }
     Ok(out)
 }
@@ -165,7 +164,7 @@ fn fitness_figure(gens: &[(f64, &Value)], scenario: &str) -> Figure {
         name: "fitness".into(),
         title: format!("{scenario}: GA fitness per generation (paper Fig. 9)"),
         panels: vec![Panel {
-            title: "fitness (C_max − Σ wᵢfᵢ)".into(),
+            title: "fitness = C_max − Σ w_i·f_i".into(),
             x_label: "generation (all inner runs in order)".into(),
             y_label: "fitness".into(),
             series,
@@ -335,135 +334,5 @@ fn cup_figure(cups: &[(f64, &Value)], scenario: &str) -> Figure {
         panels,
         columns: 1,
         panel_size: (900, 260),
-    }
-}
-
-fn iso(t: &Value) -> Isometry3<f64> {
-    let (p, r) = (&t["translation"], &t["rotation"]);
-    Isometry3::from_parts(
-        Translation3::new(f(&p["x"]), f(&p["y"]), f(&p["z"])),
-        UnitQuaternion::from_quaternion(Quaternion::new(
-            f(&r["w"]),
-            f(&r["x"]),
-            f(&r["y"]),
-            f(&r["z"]),
-        )),
-    )
-}
-
-/// World pose of `frame` from one `/tf` message (parent → child chains up to `world`).
-fn world_pose(tf: &Value, frame: &str) -> Option<Isometry3<f64>> {
-    let map: HashMap<&str, (&str, Isometry3<f64>)> = arr(&tf["transforms"])
-        .iter()
-        .map(|t| {
-            (
-                t["child_frame_id"].as_str().unwrap_or(""),
-                (t["parent_frame_id"].as_str().unwrap_or(""), iso(t)),
-            )
-        })
-        .collect();
-    let mut pose = Isometry3::identity();
-    let mut f = frame;
-    for _ in 0..64 {
-        if f == "world" {
-            return Some(pose);
-        }
-        let (parent, p) = map.get(f)?;
-        pose = p * pose;
-        f = parent;
-    }
-    None
-}
-
-fn path_figure(
-    tf: &[(f64, &Value)],
-    scenes: &[(f64, &Value)],
-    plans: &[(f64, &Value)],
-    limb: &str,
-    scenario: &str,
-) -> Figure {
-    let cup = format!("{limb}_cup");
-    let path: Vec<Vector3<f64>> = tf
-        .iter()
-        .step_by(5)
-        .filter_map(|(_, m)| world_pose(m, &cup).map(|p| p.translation.vector))
-        .collect();
-    // Each obstacle where it first appeared, with the radius of its outline.
-    let mut obstacles: BTreeMap<String, (Vector3<f64>, f64)> = BTreeMap::new();
-    for (_, s) in scenes {
-        for e in arr(&s["entities"]) {
-            let id = e["id"].as_str().unwrap_or("");
-            let Some(name) = id.strip_prefix("obstacle/") else {
-                continue;
-            };
-            if obstacles.contains_key(name) {
-                continue;
-            }
-            let size = arr(&e["spheres"])
-                .iter()
-                .chain(arr(&e["cubes"]))
-                .map(|p| f(&p["size"]["x"]).max(f(&p["size"]["y"])) / 2.0)
-                .fold(0.0, f64::max);
-            let at = tf.iter().find_map(|(_, m)| world_pose(m, id));
-            if let Some(p) = at {
-                obstacles.insert(name.to_string(), (p.translation.vector, size));
-            }
-        }
-    }
-    let planned: Vec<Vec<Vector3<f64>>> = plans
-        .iter()
-        .map(|(_, p)| {
-            arr(&p["poses"])
-                .iter()
-                .map(|q| {
-                    let v = &q["position"];
-                    Vector3::new(f(&v["x"]), f(&v["y"]), f(&v["z"]))
-                })
-                .collect()
-        })
-        .collect();
-    let view = |title: &str, a: usize, b: usize, la: &str, lb: &str| {
-        let mut series = vec![Series::new(
-            format!("cup {limb} (measured)"),
-            path.iter().map(|p| (p[a], p[b])).collect(),
-            Style::Line,
-            0,
-        )];
-        for (i, pl) in planned.iter().enumerate() {
-            series.push(Series::new(
-                if i == 0 { "planned cup path(s)" } else { "" },
-                pl.iter().map(|p| (p[a], p[b])).collect(),
-                Style::Dashed,
-                2,
-            ));
-        }
-        if !obstacles.is_empty() {
-            let mut s = Series::new(
-                "obstacles",
-                obstacles.values().map(|(p, _)| (p[a], p[b])).collect(),
-                Style::Circles,
-                1,
-            );
-            s.bars = obstacles.values().map(|(_, r)| (*r, 0.0)).collect();
-            series.push(s);
-        }
-        Panel {
-            title: title.into(),
-            x_label: la.into(),
-            y_label: lb.into(),
-            series,
-            equal_aspect: true,
-            ..Panel::default()
-        }
-    };
-    Figure {
-        name: "cup_path".into(),
-        title: format!("{scenario}: the moving cup's path and the obstacles"),
-        panels: vec![
-            view("top view (x–y)", 0, 1, "x (m)", "y (m)"),
-            view("side view (x–z)", 0, 2, "x (m)", "z (m)"),
-        ],
-        columns: 2,
-        panel_size: (560, 520),
     }
 }

@@ -3,6 +3,7 @@
 //! as PNG and SVG (plotters).
 
 pub mod log;
+pub mod path;
 pub mod plot;
 pub mod sweep;
 

@@ -27,6 +27,10 @@ pub enum Style {
     Bars,
     /// Outlines of circles of radius `r` (see [`Series::bars`]: lo = radius) at each point.
     Circles,
+    /// A closed outline through the points (a footprint).
+    Outline,
+    /// A thin grey line (a surface seen edge-on).
+    Surface,
 }
 
 #[derive(Debug, Clone)]
@@ -77,6 +81,10 @@ pub struct Panel {
     pub equal_aspect: bool,
     /// y range forced to include this interval.
     pub y_include: Option<(f64, f64)>,
+    /// y values are counts: integer ticks only.
+    pub integer_y: bool,
+    /// Shown instead of a chart (e.g. "no failures"): the panel has nothing to plot.
+    pub note: Option<String>,
 }
 
 /// A figure: a title and panels stacked in `columns` columns.
@@ -115,9 +123,102 @@ fn range(v: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     (lo <= hi).then_some((lo, hi))
 }
 
+/// The range widened by 5% each side; a range of one value (all zero, say) becomes that
+/// value ± 10% of it, or ± 1 about zero, so the axis has ticks that differ.
 fn pad((lo, hi): (f64, f64)) -> (f64, f64) {
-    let d = (hi - lo).abs().max(1e-9 + 1e-3 * hi.abs().max(lo.abs()));
+    let scale = hi.abs().max(lo.abs());
+    if hi - lo <= 1e-9 * scale.max(1e-300) {
+        let c = (lo + hi) / 2.0;
+        let half = if scale < 1e-12 { 1.0 } else { 0.1 * scale };
+        return (c - half, c + half);
+    }
+    let d = hi - lo;
     (lo - 0.05 * d, hi + 0.05 * d)
+}
+
+/// A tick label for people: as many decimals as the tick spacing needs, no "-0".
+pub fn tick(v: f64, step: f64) -> String {
+    let decimals = if step > 0.0 && step.is_finite() {
+        (-step.log10().floor()).clamp(0.0, 9.0) as usize
+    } else {
+        2
+    };
+    let s = format!("{v:.decimals$}");
+    if s.trim_start_matches('-')
+        .chars()
+        .all(|c| c == '0' || c == '.')
+    {
+        s.trim_start_matches('-').to_string()
+    } else {
+        s
+    }
+}
+
+/// Characters of `text` the bundled font has no glyph for (they would show as boxes).
+pub fn missing_glyphs(text: &str) -> Vec<char> {
+    use ab_glyph::Font;
+    let Ok(font) = ab_glyph::FontRef::try_from_slice(FONT) else {
+        return text.chars().collect();
+    };
+    let mut out: Vec<char> = text
+        .chars()
+        .filter(|c| !c.is_whitespace() && font.glyph_id(*c).0 == 0)
+        .collect();
+    out.dedup();
+    out
+}
+
+/// Draws `text` centred at the top of `area` in the largest size from `max` down to `min`
+/// px that fits its width, on two lines (split at a pause near the middle) when one does
+/// not fit at `min`; returns the area below it.
+fn titled<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    text: &str,
+    max: u32,
+    min: u32,
+) -> Result<DrawingArea<DB, Shift>, String> {
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let avail = area.dim_in_pixel().0.saturating_sub(16);
+    let fits = |t: &str, size: u32| {
+        area.estimate_text_size(t, &TextStyle::from(("sans-serif", size).into_font()))
+            .map(|(w, _)| w <= avail)
+            .unwrap_or(true)
+    };
+    if let Some(size) = (min..=max).rev().find(|s| fits(text, *s)) {
+        return area.titled(text, ("sans-serif", size)).map_err(e);
+    }
+    let (a, b) = split_line(text);
+    let size = (min.saturating_sub(2)..=max)
+        .rev()
+        .find(|s| fits(&a, *s) && fits(&b, *s))
+        .unwrap_or(min.saturating_sub(2));
+    let area = area.titled(&a, ("sans-serif", size)).map_err(e)?;
+    area.titled(&b, ("sans-serif", size)).map_err(e)
+}
+
+/// Two lines of `text`, split after the pause (": ", "; ", ", ", " (", " ") nearest its
+/// middle.
+fn split_line(text: &str) -> (String, String) {
+    let mid = text.chars().count() / 2;
+    let mut best: Option<(usize, usize, usize)> = None; // (distance, byte index, rank)
+    for (rank, pat) in [": ", "; ", ", ", " (", " "].iter().enumerate() {
+        for (i, _) in text.match_indices(pat) {
+            let at = if *pat == " (" { i } else { i + pat.len() - 1 };
+            let d = text[..at].chars().count().abs_diff(mid);
+            // A stronger pause may be a little further from the middle.
+            let score = d + 4 * rank;
+            if best.is_none_or(|b| score < b.0) {
+                best = Some((score, at, rank));
+            }
+        }
+    }
+    match best {
+        Some((_, at, _)) => (
+            text[..at].trim_end().to_string(),
+            text[at..].trim_start().to_string(),
+        ),
+        None => (text.to_string(), String::new()),
+    }
 }
 
 /// The most points a series keeps (every k-th point beyond: a figure, not the data).
@@ -139,6 +240,19 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
     p.series = p.series.iter().map(thin).collect();
     let p = &p;
     let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let area = &titled(area, &p.title, 17, 12)?;
+    if let Some(note) = &p.note {
+        let (w, h) = area.dim_in_pixel();
+        let style = TextStyle::from(("sans-serif", 18).into_font())
+            .color(&RGBColor(90, 90, 90))
+            .pos(plotters::style::text_anchor::Pos::new(
+                plotters::style::text_anchor::HPos::Center,
+                plotters::style::text_anchor::VPos::Center,
+            ));
+        area.draw_text(note, &style, (w as i32 / 2, h as i32 / 2))
+            .map_err(e)?;
+        return Ok(());
+    }
     let xs = p.series.iter().flat_map(|s| {
         s.points.iter().enumerate().flat_map(move |(i, pt)| {
             let r = if s.style == Style::Circles {
@@ -188,19 +302,34 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
         }
     }
     let mut chart = ChartBuilder::on(area)
-        .caption(&p.title, ("sans-serif", 17))
         .margin(8)
         .x_label_area_size(if p.x_names.is_empty() { 38 } else { 70 })
         .y_label_area_size(62)
         .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
         .map_err(e)?;
     let names = p.x_names.clone();
+    let (x_step, y_step) = ((xr.1 - xr.0) / 10.0, (yr.1 - yr.0) / 10.0);
+    let integer_y = p.integer_y;
+    let y_formatter = move |y: &f64| {
+        if integer_y {
+            let i = y.round();
+            if (y - i).abs() < 1e-6 {
+                format!("{i:.0}")
+            } else {
+                String::new()
+            }
+        } else {
+            tick(*y, y_step)
+        }
+    };
+    let x_formatter = move |x: &f64| tick(*x, x_step);
     let mut mesh = chart.configure_mesh();
     mesh.x_desc(&p.x_label)
         .y_desc(&p.y_label)
         .label_style(("sans-serif", 12))
         .axis_desc_style(("sans-serif", 13))
-        .light_line_style(RGBColor(235, 235, 235));
+        .light_line_style(RGBColor(235, 235, 235))
+        .y_label_formatter(&y_formatter);
     let formatter = move |x: &f64| {
         let i = x.round();
         if (x - i).abs() < 1e-6 && i >= 0.0 {
@@ -212,6 +341,8 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
     if !p.x_names.is_empty() {
         mesh.x_labels(p.x_names.len() * 2 + 1)
             .x_label_formatter(&formatter);
+    } else {
+        mesh.x_label_formatter(&x_formatter);
     }
     mesh.draw().map_err(e)?;
     for s in &p.series {
@@ -241,6 +372,19 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
                     Rectangle::new([(x - 0.35, 0.0), (x + 0.35, y)], c.mix(0.8).filled())
                 }))
                 .map_err(e)?,
+            Style::Outline => {
+                let mut ring = s.points.clone();
+                ring.extend(s.points.first().copied());
+                chart
+                    .draw_series(std::iter::once(PathElement::new(ring, c.stroke_width(2))))
+                    .map_err(e)?
+            }
+            Style::Surface => {
+                let grey = RGBColor(110, 110, 110);
+                chart
+                    .draw_series(LineSeries::new(pts, grey.stroke_width(4)))
+                    .map_err(e)?
+            }
             Style::Circles => {
                 // Outlines as polygons in data coordinates (a circle stays round on an
                 // equal-aspect panel).
@@ -293,7 +437,7 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
 fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> Result<(), String> {
     let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     root.fill(&WHITE).map_err(e)?;
-    let root = root.titled(&f.title, ("sans-serif", 22)).map_err(e)?;
+    let root = titled(&root, &f.title, 22, 15)?;
     let cols = f.columns.max(1);
     let rows = f.panels.len().div_ceil(cols).max(1);
     let areas = root.split_evenly((rows, cols));

@@ -3,13 +3,42 @@
 //! failure reasons.
 
 use super::plot::{Figure, Panel, Series, Style};
-use crate::batch::sweep::{wilson, RunLine};
+use crate::batch::sweep::{wilson, RunLine, CATEGORY_BINS};
 use std::collections::BTreeMap;
 
-/// Bins when a variable takes more distinct values than this.
-pub const MAX_DISTINCT: usize = 12;
-/// Equal-width bins of a continuous variable.
-pub const BINS: usize = 6;
+/// Equal-width bins of a variable, the summary table's (a variable with no more distinct
+/// values than this gets one bin per value).
+pub const BINS: usize = CATEGORY_BINS;
+
+/// A swept variable's axis label with its unit: the `[randomize]` draws by name, a
+/// `--vary` key by its last part (`perception.latency` is a latency, in s).
+pub fn axis_label(key: &str) -> String {
+    let base = key.split('[').next().unwrap_or(key);
+    let leaf = base.rsplit('.').next().unwrap_or(base);
+    let unit = match leaf {
+        "spawn_delay" | "perception_latency" | "latency" | "plan_budget" | "dt" | "duration"
+        | "spawn" | "spawn_jitter" | "despawn" | "prediction_horizon" | "end_after_done"
+        | "end_after_fail" | "replan_after" => "s",
+        "position_offset" | "wall_offset" | "replan_distance" | "min_clearance" | "radius"
+        | "length" | "tolerance" | "drift_limit" | "attach_tolerance" | "x" => "m",
+        "velocity" => "m/s",
+        "control_rate" => "Hz",
+        "obstacle_scale" | "cup_limit_scale" | "drive_torque_scale" => "× nominal",
+        "friction" | "floor_friction" => "coefficient",
+        "mass" => "kg",
+        _ => "as in the scenario file",
+    };
+    let axis = match key.rsplit_once('[') {
+        Some((_, i)) => match i.trim_end_matches(']') {
+            "0" => " x",
+            "1" => " y",
+            "2" => " z",
+            _ => "",
+        },
+        None => "",
+    };
+    format!("{key}{axis} ({unit})")
+}
 
 /// Every numeric leaf of `drawn` (arrays by index: `position_offset[0]`).
 fn variables(l: &RunLine) -> Vec<(String, f64)> {
@@ -38,7 +67,7 @@ fn success_panel(name: &str, runs: &[(f64, bool)]) -> Panel {
     values.dedup();
     // (centre, passed, total) per bin.
     let mut bins: Vec<(f64, u64, u64)> = Vec::new();
-    if values.len() <= MAX_DISTINCT {
+    if values.len() <= BINS {
         for v in &values {
             let n = runs.iter().filter(|r| r.0 == *v).count() as u64;
             let k = runs.iter().filter(|r| r.0 == *v && r.1).count() as u64;
@@ -82,7 +111,7 @@ fn success_panel(name: &str, runs: &[(f64, bool)]) -> Panel {
                 per_bin.join(", ")
             )
         },
-        x_label: name.to_string(),
+        x_label: axis_label(name),
         y_label: "success (%)".into(),
         series: vec![s],
         y_include: Some((0.0, 100.0)),
@@ -94,7 +123,7 @@ fn success_panel(name: &str, runs: &[(f64, bool)]) -> Panel {
 fn clearance_panel(name: &str, runs: &[(f64, f64)]) -> Panel {
     Panel {
         title: "each run's smallest robot–obstacle clearance".into(),
-        x_label: name.to_string(),
+        x_label: axis_label(name),
         y_label: "minimum clearance (mm)".into(),
         series: vec![Series::new(
             "",
@@ -185,6 +214,10 @@ pub fn figures(lines: &[RunLine]) -> Vec<Figure> {
             )],
             x_names: reasons.iter().map(|r| r.0.clone()).collect(),
             y_include: Some((0.0, 1.0)),
+            integer_y: true,
+            note: reasons
+                .is_empty()
+                .then(|| format!("no failures: all {n} runs passed")),
             ..Panel::default()
         }],
         columns: 1,

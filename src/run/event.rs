@@ -18,11 +18,19 @@ pub enum EventKind {
     Sim(SimEvent),
     /// The planners learned of an obstacle (after the perception latency).
     ObstaclePerceived { name: String },
-    /// A planner's solve ended.
+    /// A planner's solve ended with a status or detail other than the last reported one
+    /// (a re-check with the same answer is counted, see [`EventKind::Rechecked`]).
     Planned {
         planner: PlannerKind,
         status: Status,
         detail: String,
+    },
+    /// The planner re-checked its task `count` times since `since` (s) and answered as it
+    /// last reported each time (said once, before its next different answer or at the end).
+    Rechecked {
+        planner: PlannerKind,
+        count: usize,
+        since: f64,
     },
     /// A planner decided something.
     Plan(PlanEvent),
@@ -48,6 +56,14 @@ impl std::fmt::Display for EventKind {
                 status,
                 detail,
             } => write!(f, "planner {planner}: {} ({detail})", status.name()),
+            EventKind::Rechecked {
+                planner,
+                count,
+                since,
+            } => write!(
+                f,
+                "planner {planner}: re-checked {count} time(s) since {since:.3} s, the same answer each time"
+            ),
             EventKind::Plan(e) => write!(f, "{e}"),
             EventKind::Exec(e) => write!(f, "{e}"),
             EventKind::Disturbance {
@@ -64,5 +80,67 @@ impl std::fmt::Display for EventKind {
                 write!(f, "disturbance on {link} ends")
             }
         }
+    }
+}
+
+/// Says each planner answer once: a solve that answers as the last one reported is counted,
+/// and the count said when the answer changes or the run ends.
+#[derive(Debug, Default)]
+pub struct PlannedOnce {
+    last: Option<(PlannerKind, Status, String)>,
+    /// Re-checks with the last answer, and the time (s) of the first of them.
+    repeats: usize,
+    since: f64,
+}
+
+impl PlannedOnce {
+    /// The events a solve at `time` gives (none, one, or the count and the new answer).
+    pub fn solved(
+        &mut self,
+        time: f64,
+        planner: PlannerKind,
+        status: Status,
+        detail: &str,
+    ) -> Vec<Event> {
+        if self
+            .last
+            .as_ref()
+            .is_some_and(|(p, s, d)| *p == planner && *s == status && d == detail)
+        {
+            if self.repeats == 0 {
+                self.since = time;
+            }
+            self.repeats += 1;
+            return Vec::new();
+        }
+        let mut out: Vec<Event> = self.flush(time).into_iter().collect();
+        self.last = Some((planner, status, detail.to_string()));
+        out.push(Event {
+            time,
+            kind: EventKind::Planned {
+                planner,
+                status,
+                detail: detail.to_string(),
+            },
+        });
+        out
+    }
+
+    /// The count of re-checks not yet said, said at `time` (s), if any.
+    pub fn flush(&mut self, time: f64) -> Option<Event> {
+        let (planner, ..) = self.last.as_ref()?;
+        if self.repeats == 0 {
+            return None;
+        }
+        let e = Event {
+            time,
+            kind: EventKind::Rechecked {
+                planner: *planner,
+                count: self.repeats,
+                since: self.since,
+            },
+        };
+        self.repeats = 0;
+        Some(e)
     }
 }

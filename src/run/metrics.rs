@@ -174,15 +174,16 @@ impl Meter {
         }
     }
 
-    /// The end-of-run metrics.
-    pub(super) fn finish(
-        mut self,
+    /// The metrics as they stand now (at the end of the run: the end-of-run metrics).
+    pub(super) fn now(
+        &self,
         model: &RobotModel,
         sc: &Scenario,
         sim: &Sim,
         events: &[Event],
     ) -> Metrics {
-        let m = &mut self.m;
+        let mut out = self.m.clone();
+        let m = &mut out;
         m.sim_time = sim.time();
         m.peak_cup_loads = sim
             .cups()
@@ -316,6 +317,6 @@ impl Meter {
                 check(d, o.despawned_at);
             }
         }
-        self.m
+        out
     }
 }

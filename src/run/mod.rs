@@ -84,6 +84,8 @@ pub struct RunState<'m> {
     environment: Environment,
     /// The obstacles (name, position) the planner last solved for.
     planned_for: Option<Vec<(String, Vector3<f64>)>>,
+    /// The planner's answers, each said once.
+    planned: event::PlannedOnce,
     meter: Meter,
     events: Vec<Event>,
     trajectory: Vec<Vec<f64>>,
@@ -142,6 +144,7 @@ pub fn run_observed(
     let total_steps = (state.sc.duration / state.sc.sim.dt).round() as u64;
     let mut last_progress = 0u64;
     let mut started = false;
+    let mut last_running = f64::NEG_INFINITY;
     for step in 0..total_steps {
         if step % control_every == 0 {
             match state.should_stop(opts, &wall) {
@@ -178,6 +181,12 @@ pub fn run_observed(
             state.trajectory.push(r.q.clone());
             state.emit_pending(observer, opts.progress);
             observer.tick(model, &state.snapshot(&r, &out));
+            if let Some(period) = observer.running_period() {
+                if r.time - last_running >= period - 1e-9 {
+                    last_running = r.time;
+                    observer.running(&state.running_verdict(), r.time);
+                }
+            }
             if opts.progress && step - last_progress >= (1.0 / state.sc.sim.dt) as u64 {
                 last_progress = step;
                 say!(
@@ -192,6 +201,11 @@ pub fn run_observed(
         if state.sim.diverged().is_some() {
             break;
         }
+    }
+    // The planner's last answer held to the end: its count is said once.
+    if let Some(e) = state.planned.flush(state.sim.time()) {
+        state.events.push(e);
+        state.emit_pending(observer, opts.progress);
     }
     state.finish(observer, seed, wall)
 }
@@ -236,6 +250,7 @@ impl<'m> RunState<'m> {
             planes,
             perception: Perception::new(latency),
             planned_for: None,
+            planned: event::PlannedOnce::default(),
             events: Vec::new(),
             trajectory: Vec::new(),
             stopped: None,
@@ -305,6 +320,20 @@ impl<'m> RunState<'m> {
         None
     }
 
+    /// The verdict as the criteria stand now (the run goes on).
+    fn running_verdict(&self) -> Verdict {
+        let metrics = self
+            .meter
+            .now(self.model, &self.sc, &self.sim, &self.events);
+        judge(
+            &self.sc.criteria,
+            &metrics,
+            self.sc.sim.dt,
+            self.sim.diverged(),
+            None,
+        )
+    }
+
     fn world_info(&self) -> WorldInfo {
         WorldInfo {
             surfaces: self
@@ -365,7 +394,7 @@ impl<'m> RunState<'m> {
         };
         let metrics = self
             .meter
-            .finish(self.model, &self.sc, &self.sim, &self.events);
+            .now(self.model, &self.sc, &self.sim, &self.events);
         let verdict = judge(
             &self.sc.criteria,
             &metrics,

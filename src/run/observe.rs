@@ -95,6 +95,13 @@ pub trait RunObserver {
     fn tick(&mut self, model: &RobotModel, tick: &Snapshot);
     fn event(&mut self, event: &Event);
     fn finish(&mut self, verdict: &Verdict, metrics: &Metrics, time: f64);
+    /// s of simulated time between running verdicts (None: this observer wants none).
+    fn running_period(&self) -> Option<f64> {
+        None
+    }
+    /// The verdict as the criteria stand at `time` (s), from the first tick on, every
+    /// `running_period`.
+    fn running(&mut self, _verdict: &Verdict, _time: f64) {}
 }
 
 /// An observer that does nothing.

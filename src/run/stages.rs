@@ -156,14 +156,10 @@ impl RunState<'_> {
                 targets: self.executor.targets(&obs),
             };
             let sol = self.planner.solve(&problem, &termination());
-            self.events.push(Event {
-                time: t,
-                kind: EventKind::Planned {
-                    planner: self.planner.kind(),
-                    status: sol.status,
-                    detail: sol.detail.clone(),
-                },
-            });
+            let said = self
+                .planned
+                .solved(t, self.planner.kind(), sol.status, &sol.detail);
+            self.events.extend(said);
             if sol.status == PlanStatus::Infeasible {
                 self.meter.fail(
                     t,
