@@ -223,19 +223,20 @@ fn the_moving_obstacle_run_says_each_event_once_and_its_figure_shows_the_bar_mov
                 (ext(0), ext(1))
             );
         }
-        // It moved: the three outlines are not in one place.
+        // It moved: seen from above, where it sweeps along y, its first and last outlines
+        // are far apart (its centre travels 0.6 m).
         let centre = |o: &trilimb::report::plot::Series| {
-            o.points
+            let n = o.points.len() as f64;
+            let (x, y) = o
+                .points
                 .iter()
-                .fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1))
+                .fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+            (x / n, y / n)
         };
-        let (a, b) = (centre(outlines[0]), centre(outlines[2]));
-        let n = outlines[0].points.len() as f64;
-        assert!(
-            ((a.0 - b.0) / n).hypot((a.1 - b.1) / n) > 0.01,
-            "{}",
-            panel.title
-        );
+        if along == 1 {
+            let (a, b) = (centre(outlines[0]), centre(outlines[2]));
+            assert!((a.0 - b.0).hypot(a.1 - b.1) > 0.1, "{}", panel.title);
+        }
         let surfaces = path_outlines(panel, Style::Surface);
         // The wall in both views; the floor seen edge-on only from the side.
         assert_eq!(surfaces.len(), along, "{}", panel.title);

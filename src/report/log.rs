@@ -24,7 +24,8 @@ pub fn figures(bytes: &[u8], scenario: &str) -> Result<Vec<Figure>, String> {
     };
     let mut out = Vec::new();
     let joints = on(topic::JOINT_STATES);
-    let limb = moving_limb(&joints);
+    let moving = moving_limbs(&joints);
+    let limb = moving.first().cloned();
     if let Some(l) = &limb {
         out.push(joint_figure(&joints, l, scenario));
     }
@@ -44,18 +45,23 @@ pub fn figures(bytes: &[u8], scenario: &str) -> Result<Vec<Figure>, String> {
     if !cups.is_empty() {
         out.push(cup_figure(&cups, scenario));
     }
-    if let Some(l) = &limb {
+    if !moving.is_empty() {
         let tf = on(topic::TF);
         let scenes = on(topic::SCENE);
         let plans = on(topic::CUP_PATH);
-        out.push(super::path::figure(&tf, &scenes, &plans, &cl, l, scenario));
+        out.push(super::path::figure(
+            &tf, &scenes, &plans, &cl, &moving, scenario,
+        ));
     }
     Ok(out)
 }
 
-/// The limb whose worm joints travelled furthest.
-fn moving_limb(joints: &[(f64, &Value)]) -> Option<String> {
-    let first = joints.first()?.1;
+/// The limbs that moved, the one whose worm joints travelled furthest first: every limb
+/// whose joints travelled at least [`MOVING_SHARE`] of that (two swings of a climb).
+fn moving_limbs(joints: &[(f64, &Value)]) -> Vec<String> {
+    let Some(first) = joints.first().map(|j| j.1) else {
+        return Vec::new();
+    };
     let names: Vec<&str> = arr(&first["name"])
         .iter()
         .filter_map(|n| n.as_str())
@@ -78,11 +84,21 @@ fn moving_limb(joints: &[(f64, &Value)]) -> Option<String> {
                 });
         *travel.entry(l.to_string()).or_default() += hi - lo;
     }
-    travel
+    let mut limbs: Vec<(String, f64)> = travel.into_iter().collect();
+    limbs.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let most = limbs.first().map_or(0.0, |l| l.1);
+    limbs
         .into_iter()
-        .max_by(|a, b| a.1.total_cmp(&b.1))
-        .map(|(l, _)| l)
+        .filter(|l| l.1 >= MOVING_SHARE * most)
+        .map(|l| l.0)
+        .collect()
 }
+
+/// A limb moved if its joints travelled this share of the furthest-travelled limb's.
+const MOVING_SHARE: f64 = 0.25;
+
+/// deg: the least span of a joint plot (a joint that held still is a flat line).
+const MIN_JOINT_SPAN: f64 = 1.0;
 
 fn joint_figure(joints: &[(f64, &Value)], limb: &str, scenario: &str) -> Figure {
     let names: Vec<String> = arr(&joints[0].1["name"])
@@ -111,6 +127,7 @@ fn joint_figure(joints: &[(f64, &Value)], limb: &str, scenario: &str) -> Figure 
             title: format!("limb {limb} {what}"),
             x_label: "time (s)".into(),
             y_label: "angle (deg)".into(),
+            min_span: MIN_JOINT_SPAN,
             series: vec![
                 Series::new("measured", series("position"), Style::Line, k),
                 Series::new(

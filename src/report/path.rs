@@ -10,6 +10,10 @@ use std::collections::{BTreeMap, HashMap};
 
 /// Points on a circle's outline (a sphere's, a cylinder rim's).
 const RING: usize = 32;
+/// m: an obstacle whose centre stays this close to where it appeared did not move.
+const MOVED: f64 = 1e-3;
+/// m: the least extent of a view (a cup that stood still is a dot in 10 cm).
+const MIN_VIEW: f64 = 0.1;
 
 fn f(v: &Value) -> f64 {
     v.as_f64().unwrap_or(f64::NAN)
@@ -278,15 +282,22 @@ pub fn figure(
     scenes: &[(f64, &Value)],
     plans: &[(f64, &Value)],
     clearance: &[(f64, &Value)],
-    limb: &str,
+    limbs: &[String],
     scenario: &str,
 ) -> Figure {
-    let cup = format!("{limb}_cup");
-    let path: Vec<Vector3<f64>> = tf
+    let paths: Vec<(&String, Vec<Vector3<f64>>)> = limbs
         .iter()
-        .step_by(5)
-        .filter_map(|(_, m)| world_pose(m, &cup).map(|p| p.translation.vector))
+        .map(|limb| {
+            let cup = format!("{limb}_cup");
+            let path = tf
+                .iter()
+                .step_by(5)
+                .filter_map(|(_, m)| world_pose(m, &cup).map(|p| p.translation.vector))
+                .collect();
+            (limb, path)
+        })
         .collect();
+    let all: Vec<&Vector3<f64>> = paths.iter().flat_map(|p| &p.1).collect();
     let tracks = tracks(tf, scenes, clearance);
     let plates = plates(scenes);
     let planned: Vec<Vec<Vector3<f64>>> = plans
@@ -298,14 +309,20 @@ pub fn figure(
                 .collect()
         })
         .collect();
-    let centroid = path.iter().sum::<Vector3<f64>>() / path.len().max(1) as f64;
+    let centroid = all.iter().copied().sum::<Vector3<f64>>() / all.len().max(1) as f64;
     let view = |title: &str, a: usize, b: usize, la: &str, lb: &str| {
-        let mut series = vec![Series::new(
-            format!("cup {limb} (measured)"),
-            path.iter().map(|p| (p[a], p[b])).collect(),
-            Style::Line,
-            0,
-        )];
+        let mut series: Vec<Series> = paths
+            .iter()
+            .enumerate()
+            .map(|(k, (limb, path))| {
+                Series::new(
+                    format!("cup {limb} (measured)"),
+                    path.iter().map(|p| (p[a], p[b])).collect(),
+                    Style::Line,
+                    if k == 0 { 0 } else { 4 + k },
+                )
+            })
+            .collect();
         for (i, pl) in planned.iter().enumerate() {
             series.push(Series::new(
                 if i == 0 { "planned cup path(s)" } else { "" },
@@ -316,7 +333,23 @@ pub fn figure(
         }
         for (k, (name, tr)) in tracks.iter().enumerate() {
             let colour = 1 + if k == 0 { 0 } else { k + 2 };
-            if tr.poses.len() > 1 {
+            let first = tr.poses.first().map(|p| p.1.translation.vector);
+            let moved = tr
+                .poses
+                .iter()
+                .any(|(_, p)| first.is_some_and(|f| (p.translation.vector - f).norm() > MOVED));
+            if !moved {
+                if let Some((_, p)) = tr.poses.first() {
+                    series.push(Series::new(
+                        format!("{name} (did not move)"),
+                        footprint(&tr.shape, p, a, b),
+                        Style::Outline,
+                        colour,
+                    ));
+                }
+                continue;
+            }
+            {
                 series.push(Series::new(
                     format!("{name}: centre's path"),
                     tr.poses
@@ -388,12 +421,20 @@ pub fn figure(
             y_label: lb.into(),
             series,
             equal_aspect: true,
+            min_span: MIN_VIEW,
             ..Panel::default()
         }
     };
     Figure {
         name: "cup_path".into(),
-        title: format!("{scenario}: the moving cup's path and the obstacles"),
+        title: format!(
+            "{scenario}: the moving {}, planned paths, obstacles",
+            if paths.len() > 1 {
+                "cups' paths"
+            } else {
+                "cup's path"
+            }
+        ),
         panels: vec![
             view("top view (x–y)", 0, 1, "x (m)", "y (m)"),
             view("side view (x–z)", 0, 2, "x (m)", "z (m)"),

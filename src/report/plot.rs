@@ -83,6 +83,9 @@ pub struct Panel {
     pub y_include: Option<(f64, f64)>,
     /// y values are counts: integer ticks only.
     pub integer_y: bool,
+    /// The least span of each axis (data units; 0: none): a motion of micrometres is drawn
+    /// as the dot it is, not stretched to fill the panel.
+    pub min_span: f64,
     /// Shown instead of a chart (e.g. "no failures"): the panel has nothing to plot.
     pub note: Option<String>,
 }
@@ -284,10 +287,21 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
         .chain(p.hlines.iter().map(|h| h.y))
         .chain(p.y_include.into_iter().flat_map(|(a, b)| [a, b]));
     let mut yr = range(ys).unwrap_or((0.0, 1.0));
+    let widen = |(lo, hi): (f64, f64)| {
+        let c = (lo + hi) / 2.0;
+        let half = ((hi - lo) / 2.0).max(p.min_span / 2.0);
+        (c - half, c + half)
+    };
     if p.x_names.is_empty() {
-        xr = pad(xr);
+        xr = pad(widen(xr));
     }
-    yr = pad(yr);
+    yr = pad(widen(yr));
+    // Where the legend goes; with data under it in every corner, headroom above the data.
+    let (mut legend, crowded, legend_h) = legend_corner(p, xr, yr, area.dim_in_pixel());
+    if crowded && !p.series.iter().all(|s| s.label.is_empty()) {
+        yr.1 += legend_h * (1.0 + LEGEND_GAP);
+        legend = SeriesLabelPosition::UpperRight;
+    }
     if p.equal_aspect {
         // Widen the shorter range so one metre is as long on both axes.
         let (w, h) = area.dim_in_pixel();
@@ -328,7 +342,8 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
         .y_desc(&p.y_label)
         .label_style(("sans-serif", 12))
         .axis_desc_style(("sans-serif", 13))
-        .light_line_style(RGBColor(235, 235, 235))
+        .light_line_style(RGBColor(240, 240, 240))
+        .max_light_lines(1)
         .y_label_formatter(&y_formatter);
     let formatter = move |x: &f64| {
         let i = x.round();
@@ -402,6 +417,11 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
             }
         };
         if !s.label.is_empty() {
+            let c = if s.style == Style::Surface {
+                RGBColor(110, 110, 110)
+            } else {
+                c
+            };
             anno.label(s.label.clone()).legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3))
             });
@@ -424,7 +444,7 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
     if p.series.iter().any(|s| !s.label.is_empty()) || !p.hlines.is_empty() {
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
+            .position(legend)
             .label_font(("sans-serif", 11))
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(180, 180, 180))
@@ -433,6 +453,91 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
     }
     Ok(())
 }
+
+/// The corner of the plot with the fewest data points under the legend's box (its size
+/// estimated from its labels and the panel's `pixels`), for the legend; the upper right on
+/// a tie.
+fn legend_corner(
+    p: &Panel,
+    xr: (f64, f64),
+    yr: (f64, f64),
+    pixels: (u32, u32),
+) -> (SeriesLabelPosition, bool, f64) {
+    let labels: Vec<&str> = p
+        .series
+        .iter()
+        .map(|s| s.label.as_str())
+        .chain(p.hlines.iter().map(|h| h.label.as_str()))
+        .filter(|l| !l.is_empty())
+        .collect();
+    let chars = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0);
+    let (box_w, box_h) = (
+        LEGEND_CHAR_PX * chars as f64 + LEGEND_PAD_PX,
+        LEGEND_ROW_PX * labels.len() as f64 + LEGEND_PAD_PX / 2.0,
+    );
+    let (plot_w, plot_h) = (
+        (pixels.0 as f64 - 70.0).max(1.0),
+        (pixels.1 as f64 - 60.0).max(1.0),
+    );
+    let (w, h) = (
+        (box_w / plot_w).min(1.0) * (xr.1 - xr.0),
+        (box_h / plot_h).min(1.0) * (yr.1 - yr.0),
+    );
+    let corners = [
+        (SeriesLabelPosition::UpperRight, xr.1 - w, yr.1 - h),
+        (SeriesLabelPosition::UpperLeft, xr.0, yr.1 - h),
+        (SeriesLabelPosition::LowerRight, xr.1 - w, yr.0),
+        (SeriesLabelPosition::LowerLeft, xr.0, yr.0),
+    ];
+    // Lines count along their length too (an outline has few corners).
+    let mut pts: Vec<(f64, f64)> = Vec::new();
+    for s in &p.series {
+        pts.extend(&s.points);
+        if matches!(
+            s.style,
+            Style::Line | Style::Dashed | Style::Outline | Style::Surface
+        ) {
+            let mut ring = s.points.clone();
+            if s.style == Style::Outline {
+                ring.extend(s.points.first().copied());
+            }
+            for seg in ring.windows(2) {
+                let (a, b) = (seg[0], seg[1]);
+                pts.extend((1..LEGEND_SAMPLES).map(|k| {
+                    let u = k as f64 / LEGEND_SAMPLES as f64;
+                    (a.0 + u * (b.0 - a.0), a.1 + u * (b.1 - a.1))
+                }));
+            }
+        }
+    }
+    let inside = |x0: f64, y0: f64| {
+        pts.iter()
+            .filter(|(x, y)| *x >= x0 && *x <= x0 + w && *y >= y0 && *y <= y0 + h)
+            .count()
+            + p.hlines
+                .iter()
+                .filter(|l| l.y >= y0 && l.y <= y0 + h)
+                .count()
+                * 50
+    };
+    let mut best = (usize::MAX, SeriesLabelPosition::UpperRight);
+    for (pos, x0, y0) in corners {
+        let n = inside(x0, y0);
+        if n < best.0 {
+            best = (n, pos);
+        }
+    }
+    (best.1, best.0 > 0, h)
+}
+
+/// px of one character, one row and the margins of the legend (11 px text).
+const LEGEND_CHAR_PX: f64 = 6.0;
+const LEGEND_ROW_PX: f64 = 14.0;
+const LEGEND_PAD_PX: f64 = 40.0;
+/// Share of the legend's height left between it and the data when it goes above them.
+const LEGEND_GAP: f64 = 0.15;
+/// Points counted along each segment of a line when placing the legend.
+const LEGEND_SAMPLES: usize = 20;
 
 fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> Result<(), String> {
     let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
