@@ -39,6 +39,7 @@ fn channels() -> Vec<Channel> {
         Channel { topic: topic::PLANNING_CALLS, schema: of::<crate::record::messages::PlanningCall>(), what: "The planning clock: every planner call that did work, at its start time: which call (solve, next, swing), the simulated seconds it was charged, the CPU seconds it took on the machine that ran the bench, and its counted work (forward kinematics, leg IK, checks, distance queries, point projections, fuzzy inferences, GA candidate evaluations)." },
         Channel { topic: topic::COMPLIANCE, schema: of::<Compliance>(), what: "Two-grade, second grade on: bar torques T1–T3, forces F1–F3, fired rules and strengths, Δθ3…Δθ7, joint corrections, each control tick." },
         Channel { topic: topic::OBJECTIVE, schema: of::<Objective>(), what: "Two-grade: each objective configuration (body pose, joints, the terms of eq. 12)." },
+        Channel { topic: topic::RUNNING_VERDICT, schema: of::<Verdict>(), what: "The verdict as it stands (every criterion with its value so far, status first), once per simulated second from t = 0, ending with the final verdict: what a layout's verdict panel shows while a run plays." },
         Channel { topic: topic::VERDICT, schema: of::<Verdict>(), what: "Once, at the end: the status and every criterion with its measured value." },
     ]
 }

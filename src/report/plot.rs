@@ -27,6 +27,10 @@ pub enum Style {
     Bars,
     /// Outlines of circles of radius `r` (see [`Series::bars`]: lo = radius) at each point.
     Circles,
+    /// A closed outline through the points (a footprint).
+    Outline,
+    /// A thin grey line (a surface seen edge-on).
+    Surface,
 }
 
 #[derive(Debug, Clone)]
@@ -77,6 +81,13 @@ pub struct Panel {
     pub equal_aspect: bool,
     /// y range forced to include this interval.
     pub y_include: Option<(f64, f64)>,
+    /// y values are counts: integer ticks only.
+    pub integer_y: bool,
+    /// The least span of each axis (data units; 0: none): a motion of micrometres is drawn
+    /// as the dot it is, not stretched to fill the panel.
+    pub min_span: f64,
+    /// Shown instead of a chart (e.g. "no failures"): the panel has nothing to plot.
+    pub note: Option<String>,
 }
 
 /// A figure: a title and panels stacked in `columns` columns.
@@ -115,9 +126,102 @@ fn range(v: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     (lo <= hi).then_some((lo, hi))
 }
 
+/// The range widened by 5% each side; a range of one value (all zero, say) becomes that
+/// value ± 10% of it, or ± 1 about zero, so the axis has ticks that differ.
 fn pad((lo, hi): (f64, f64)) -> (f64, f64) {
-    let d = (hi - lo).abs().max(1e-9 + 1e-3 * hi.abs().max(lo.abs()));
+    let scale = hi.abs().max(lo.abs());
+    if hi - lo <= 1e-9 * scale.max(1e-300) {
+        let c = (lo + hi) / 2.0;
+        let half = if scale < 1e-12 { 1.0 } else { 0.1 * scale };
+        return (c - half, c + half);
+    }
+    let d = hi - lo;
     (lo - 0.05 * d, hi + 0.05 * d)
+}
+
+/// A tick label for people: as many decimals as the tick spacing needs, no "-0".
+pub fn tick(v: f64, step: f64) -> String {
+    let decimals = if step > 0.0 && step.is_finite() {
+        (-step.log10().floor()).clamp(0.0, 9.0) as usize
+    } else {
+        2
+    };
+    let s = format!("{v:.decimals$}");
+    if s.trim_start_matches('-')
+        .chars()
+        .all(|c| c == '0' || c == '.')
+    {
+        s.trim_start_matches('-').to_string()
+    } else {
+        s
+    }
+}
+
+/// Characters of `text` the bundled font has no glyph for (they would show as boxes).
+pub fn missing_glyphs(text: &str) -> Vec<char> {
+    use ab_glyph::Font;
+    let Ok(font) = ab_glyph::FontRef::try_from_slice(FONT) else {
+        return text.chars().collect();
+    };
+    let mut out: Vec<char> = text
+        .chars()
+        .filter(|c| !c.is_whitespace() && font.glyph_id(*c).0 == 0)
+        .collect();
+    out.dedup();
+    out
+}
+
+/// Draws `text` centred at the top of `area` in the largest size from `max` down to `min`
+/// px that fits its width, on two lines (split at a pause near the middle) when one does
+/// not fit at `min`; returns the area below it.
+fn titled<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    text: &str,
+    max: u32,
+    min: u32,
+) -> Result<DrawingArea<DB, Shift>, String> {
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let avail = area.dim_in_pixel().0.saturating_sub(16);
+    let fits = |t: &str, size: u32| {
+        area.estimate_text_size(t, &TextStyle::from(("sans-serif", size).into_font()))
+            .map(|(w, _)| w <= avail)
+            .unwrap_or(true)
+    };
+    if let Some(size) = (min..=max).rev().find(|s| fits(text, *s)) {
+        return area.titled(text, ("sans-serif", size)).map_err(e);
+    }
+    let (a, b) = split_line(text);
+    let size = (min.saturating_sub(2)..=max)
+        .rev()
+        .find(|s| fits(&a, *s) && fits(&b, *s))
+        .unwrap_or(min.saturating_sub(2));
+    let area = area.titled(&a, ("sans-serif", size)).map_err(e)?;
+    area.titled(&b, ("sans-serif", size)).map_err(e)
+}
+
+/// Two lines of `text`, split after the pause (": ", "; ", ", ", " (", " ") nearest its
+/// middle.
+fn split_line(text: &str) -> (String, String) {
+    let mid = text.chars().count() / 2;
+    let mut best: Option<(usize, usize, usize)> = None; // (distance, byte index, rank)
+    for (rank, pat) in [": ", "; ", ", ", " (", " "].iter().enumerate() {
+        for (i, _) in text.match_indices(pat) {
+            let at = if *pat == " (" { i } else { i + pat.len() - 1 };
+            let d = text[..at].chars().count().abs_diff(mid);
+            // A stronger pause may be a little further from the middle.
+            let score = d + 4 * rank;
+            if best.is_none_or(|b| score < b.0) {
+                best = Some((score, at, rank));
+            }
+        }
+    }
+    match best {
+        Some((_, at, _)) => (
+            text[..at].trim_end().to_string(),
+            text[at..].trim_start().to_string(),
+        ),
+        None => (text.to_string(), String::new()),
+    }
 }
 
 /// The most points a series keeps (every k-th point beyond: a figure, not the data).
@@ -139,6 +243,19 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
     p.series = p.series.iter().map(thin).collect();
     let p = &p;
     let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let area = &titled(area, &p.title, 17, 12)?;
+    if let Some(note) = &p.note {
+        let (w, h) = area.dim_in_pixel();
+        let style = TextStyle::from(("sans-serif", 18).into_font())
+            .color(&RGBColor(90, 90, 90))
+            .pos(plotters::style::text_anchor::Pos::new(
+                plotters::style::text_anchor::HPos::Center,
+                plotters::style::text_anchor::VPos::Center,
+            ));
+        area.draw_text(note, &style, (w as i32 / 2, h as i32 / 2))
+            .map_err(e)?;
+        return Ok(());
+    }
     let xs = p.series.iter().flat_map(|s| {
         s.points.iter().enumerate().flat_map(move |(i, pt)| {
             let r = if s.style == Style::Circles {
@@ -170,10 +287,21 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
         .chain(p.hlines.iter().map(|h| h.y))
         .chain(p.y_include.into_iter().flat_map(|(a, b)| [a, b]));
     let mut yr = range(ys).unwrap_or((0.0, 1.0));
+    let widen = |(lo, hi): (f64, f64)| {
+        let c = (lo + hi) / 2.0;
+        let half = ((hi - lo) / 2.0).max(p.min_span / 2.0);
+        (c - half, c + half)
+    };
     if p.x_names.is_empty() {
-        xr = pad(xr);
+        xr = pad(widen(xr));
     }
-    yr = pad(yr);
+    yr = pad(widen(yr));
+    // Where the legend goes; with data under it in every corner, headroom above the data.
+    let (mut legend, crowded, legend_h) = legend_corner(p, xr, yr, area.dim_in_pixel());
+    if crowded && !p.series.iter().all(|s| s.label.is_empty()) {
+        yr.1 += legend_h * (1.0 + LEGEND_GAP);
+        legend = SeriesLabelPosition::UpperRight;
+    }
     if p.equal_aspect {
         // Widen the shorter range so one metre is as long on both axes.
         let (w, h) = area.dim_in_pixel();
@@ -188,19 +316,35 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
         }
     }
     let mut chart = ChartBuilder::on(area)
-        .caption(&p.title, ("sans-serif", 17))
         .margin(8)
         .x_label_area_size(if p.x_names.is_empty() { 38 } else { 70 })
         .y_label_area_size(62)
         .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
         .map_err(e)?;
     let names = p.x_names.clone();
+    let (x_step, y_step) = ((xr.1 - xr.0) / 10.0, (yr.1 - yr.0) / 10.0);
+    let integer_y = p.integer_y;
+    let y_formatter = move |y: &f64| {
+        if integer_y {
+            let i = y.round();
+            if (y - i).abs() < 1e-6 {
+                format!("{i:.0}")
+            } else {
+                String::new()
+            }
+        } else {
+            tick(*y, y_step)
+        }
+    };
+    let x_formatter = move |x: &f64| tick(*x, x_step);
     let mut mesh = chart.configure_mesh();
     mesh.x_desc(&p.x_label)
         .y_desc(&p.y_label)
         .label_style(("sans-serif", 12))
         .axis_desc_style(("sans-serif", 13))
-        .light_line_style(RGBColor(235, 235, 235));
+        .light_line_style(RGBColor(240, 240, 240))
+        .max_light_lines(1)
+        .y_label_formatter(&y_formatter);
     let formatter = move |x: &f64| {
         let i = x.round();
         if (x - i).abs() < 1e-6 && i >= 0.0 {
@@ -212,6 +356,8 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
     if !p.x_names.is_empty() {
         mesh.x_labels(p.x_names.len() * 2 + 1)
             .x_label_formatter(&formatter);
+    } else {
+        mesh.x_label_formatter(&x_formatter);
     }
     mesh.draw().map_err(e)?;
     for s in &p.series {
@@ -241,6 +387,19 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
                     Rectangle::new([(x - 0.35, 0.0), (x + 0.35, y)], c.mix(0.8).filled())
                 }))
                 .map_err(e)?,
+            Style::Outline => {
+                let mut ring = s.points.clone();
+                ring.extend(s.points.first().copied());
+                chart
+                    .draw_series(std::iter::once(PathElement::new(ring, c.stroke_width(2))))
+                    .map_err(e)?
+            }
+            Style::Surface => {
+                let grey = RGBColor(110, 110, 110);
+                chart
+                    .draw_series(LineSeries::new(pts, grey.stroke_width(4)))
+                    .map_err(e)?
+            }
             Style::Circles => {
                 // Outlines as polygons in data coordinates (a circle stays round on an
                 // equal-aspect panel).
@@ -258,6 +417,11 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
             }
         };
         if !s.label.is_empty() {
+            let c = if s.style == Style::Surface {
+                RGBColor(110, 110, 110)
+            } else {
+                c
+            };
             anno.label(s.label.clone()).legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3))
             });
@@ -280,7 +444,7 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
     if p.series.iter().any(|s| !s.label.is_empty()) || !p.hlines.is_empty() {
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
+            .position(legend)
             .label_font(("sans-serif", 11))
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(180, 180, 180))
@@ -290,10 +454,95 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> R
     Ok(())
 }
 
+/// The corner of the plot with the fewest data points under the legend's box (its size
+/// estimated from its labels and the panel's `pixels`), for the legend; the upper right on
+/// a tie.
+fn legend_corner(
+    p: &Panel,
+    xr: (f64, f64),
+    yr: (f64, f64),
+    pixels: (u32, u32),
+) -> (SeriesLabelPosition, bool, f64) {
+    let labels: Vec<&str> = p
+        .series
+        .iter()
+        .map(|s| s.label.as_str())
+        .chain(p.hlines.iter().map(|h| h.label.as_str()))
+        .filter(|l| !l.is_empty())
+        .collect();
+    let chars = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0);
+    let (box_w, box_h) = (
+        LEGEND_CHAR_PX * chars as f64 + LEGEND_PAD_PX,
+        LEGEND_ROW_PX * labels.len() as f64 + LEGEND_PAD_PX / 2.0,
+    );
+    let (plot_w, plot_h) = (
+        (pixels.0 as f64 - 70.0).max(1.0),
+        (pixels.1 as f64 - 60.0).max(1.0),
+    );
+    let (w, h) = (
+        (box_w / plot_w).min(1.0) * (xr.1 - xr.0),
+        (box_h / plot_h).min(1.0) * (yr.1 - yr.0),
+    );
+    let corners = [
+        (SeriesLabelPosition::UpperRight, xr.1 - w, yr.1 - h),
+        (SeriesLabelPosition::UpperLeft, xr.0, yr.1 - h),
+        (SeriesLabelPosition::LowerRight, xr.1 - w, yr.0),
+        (SeriesLabelPosition::LowerLeft, xr.0, yr.0),
+    ];
+    // Lines count along their length too (an outline has few corners).
+    let mut pts: Vec<(f64, f64)> = Vec::new();
+    for s in &p.series {
+        pts.extend(&s.points);
+        if matches!(
+            s.style,
+            Style::Line | Style::Dashed | Style::Outline | Style::Surface
+        ) {
+            let mut ring = s.points.clone();
+            if s.style == Style::Outline {
+                ring.extend(s.points.first().copied());
+            }
+            for seg in ring.windows(2) {
+                let (a, b) = (seg[0], seg[1]);
+                pts.extend((1..LEGEND_SAMPLES).map(|k| {
+                    let u = k as f64 / LEGEND_SAMPLES as f64;
+                    (a.0 + u * (b.0 - a.0), a.1 + u * (b.1 - a.1))
+                }));
+            }
+        }
+    }
+    let inside = |x0: f64, y0: f64| {
+        pts.iter()
+            .filter(|(x, y)| *x >= x0 && *x <= x0 + w && *y >= y0 && *y <= y0 + h)
+            .count()
+            + p.hlines
+                .iter()
+                .filter(|l| l.y >= y0 && l.y <= y0 + h)
+                .count()
+                * 50
+    };
+    let mut best = (usize::MAX, SeriesLabelPosition::UpperRight);
+    for (pos, x0, y0) in corners {
+        let n = inside(x0, y0);
+        if n < best.0 {
+            best = (n, pos);
+        }
+    }
+    (best.1, best.0 > 0, h)
+}
+
+/// px of one character, one row and the margins of the legend (11 px text).
+const LEGEND_CHAR_PX: f64 = 6.0;
+const LEGEND_ROW_PX: f64 = 14.0;
+const LEGEND_PAD_PX: f64 = 40.0;
+/// Share of the legend's height left between it and the data when it goes above them.
+const LEGEND_GAP: f64 = 0.15;
+/// Points counted along each segment of a line when placing the legend.
+const LEGEND_SAMPLES: usize = 20;
+
 fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> Result<(), String> {
     let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     root.fill(&WHITE).map_err(e)?;
-    let root = root.titled(&f.title, ("sans-serif", 22)).map_err(e)?;
+    let root = titled(&root, &f.title, 22, 15)?;
     let cols = f.columns.max(1);
     let rows = f.panels.len().div_ceil(cols).max(1);
     let areas = root.split_evenly((rows, cols));

@@ -97,6 +97,13 @@ pub trait RunObserver {
     /// A file the planner handed over when the run ended (before `finish`).
     fn attach(&mut self, _attachment: &crate::plan::Attachment) {}
     fn finish(&mut self, verdict: &Verdict, metrics: &Metrics, time: f64);
+    /// s of simulated time between running verdicts (None: this observer wants none).
+    fn running_period(&self) -> Option<f64> {
+        None
+    }
+    /// The verdict as the criteria stand at `time` (s), from the first tick on, every
+    /// `running_period`.
+    fn running(&mut self, _verdict: &Verdict, _time: f64) {}
 }
 
 /// An observer that does nothing.
