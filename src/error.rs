@@ -242,3 +242,39 @@ pub fn key_at(text: &str, start: usize, end: usize) -> Option<String> {
         Some((name, true)) => format!("{name}[{}].{key}", count[&name] - 1),
     })
 }
+
+/// How messages and verdicts show numbers: short, for people, whatever the magnitude.
+pub mod num {
+    /// A number for people: `decimals` places where that shows it, else four significant
+    /// digits in scientific notation (a tolerance of 1e300 m is `1.000e303 mm`, not 304
+    /// digits; 2e-7 mm with one decimal is `2.000e-7`, not `0.0`). Non-finite values as Rust
+    /// writes them (`inf`, `NaN`).
+    pub fn fixed(v: f64, decimals: usize) -> String {
+        let shown = format!("{v:.decimals$}");
+        let rounds_away = v != 0.0
+            && shown
+                .trim_start_matches('-')
+                .chars()
+                .all(|c| c == '0' || c == '.');
+        if v.is_finite() && (v.abs() >= 1e6 || rounds_away) {
+            format!("{v:.3e}")
+        } else {
+            shown
+        }
+    }
+
+    /// A number as an error message shows it: as written where that is short (`0.25`,
+    /// `1500`), else in scientific notation (`1e308`, not 309 digits; `1e-300`).
+    pub fn short(v: f64) -> String {
+        if v.is_finite() && v != 0.0 && (v.abs() >= 1e6 || v.abs() < 1e-4) {
+            format!("{v:e}")
+        } else {
+            format!("{v}")
+        }
+    }
+
+    /// A length in m shown in mm for people (see [`fixed`]).
+    pub fn mm(metres: f64, decimals: usize) -> String {
+        format!("{} mm", fixed(metres * 1e3, decimals))
+    }
+}

@@ -54,8 +54,9 @@ enum Cmd {
         /// Serve the run live over the Foxglove WebSocket protocol on HOST:PORT.
         #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
         live: Option<String>,
-        /// With --live: simulated seconds per wall-clock second (0: unpaced).
-        #[arg(long, default_value_t = 1.0)]
+        /// With --live: simulated seconds per wall-clock second (0: unpaced). Refused
+        /// without --live: a run that is not watched live is never paced.
+        #[arg(long, default_value_t = 1.0, requires = "live")]
         rate: f64,
     },
     /// Print the robot model, or with --fk the world pose of every link per configuration.
@@ -68,7 +69,8 @@ enum Cmd {
         fk: Option<PathBuf>,
     },
     /// Run a reach scenario with several planners and seeds and compare them (progress on
-    /// stderr, the table or JSON on stdout).
+    /// stderr, the table or JSON on stdout). SIGINT or SIGTERM stops it: the table of the
+    /// runs that finished is still written, exit 1.
     Compare {
         /// Scenario file with a reach task ([task.reach]).
         scenario: PathBuf,
@@ -98,8 +100,9 @@ enum Cmd {
         json: bool,
     },
     /// Run every scenario of a folder in parallel: a table (or --json lines) and a JUnit
-    /// report; exit 0 only if every scenario passes, 2 if one is bad input, 3 if a report
-    /// cannot be written, else 1.
+    /// report; exit 0 only if every scenario passes, 2 if one is bad input, 3 if a log or
+    /// the report cannot be written (a run whose log fails stops at its next control
+    /// tick), else 1.
     Suite {
         /// Folder of scenario files.
         #[arg(default_value = "worlds")]
@@ -107,7 +110,8 @@ enum Cmd {
         /// One JSON line per scenario instead of the table.
         #[arg(long)]
         json: bool,
-        /// Also write a JUnit XML report here.
+        /// Also write a JUnit XML report here. It may replace an older report, never a
+        /// file the suite reads or another kind of file.
         #[arg(long)]
         junit: Option<PathBuf>,
         /// Worker threads [default: one per core].
@@ -158,7 +162,8 @@ enum Cmd {
         /// (e.g. perception.latency=0:0.8:0.1).
         #[arg(long)]
         vary: Option<String>,
-        /// Also draw the sweep's figures (PNG and SVG) into this folder.
+        /// Also draw the sweep's figures (PNG and SVG) into this folder (refused if it
+        /// exists as a file).
         #[arg(long, value_name = "DIR")]
         report: Option<PathBuf>,
     },
@@ -166,7 +171,8 @@ enum Cmd {
     Report {
         /// An MCAP log or a sweep's JSON lines (`sweep --json`).
         input: PathBuf,
-        /// Folder for the figures (default: reports/<input name>).
+        /// Folder for the figures (default: reports/<input name>); created if missing, and
+        /// refused if it exists as a file.
         #[arg(long)]
         out: Option<PathBuf>,
     },
@@ -182,8 +188,10 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
-    /// Summarise a recorded MCAP log: channels, metadata, attachments, verdict. Exit 2 if it
-    /// is not an MCAP file or is damaged.
+    /// Summarise a recorded MCAP log: channels, metadata, attachments, verdict. A log cut
+    /// short (a killed run's `.partial` file) is reported as not finished, with everything
+    /// in its whole chunks: exit 0. Exit 2 if it is not a regular file, larger than 1 GiB,
+    /// not an MCAP file, or damaged (a record that is whole but does not read).
     Inspect {
         /// The .mcap file.
         log: PathBuf,
@@ -285,6 +293,7 @@ fn main() -> ExitCode {
             trilimb::batch::compare::CompareOptions {
                 kinematic,
                 cup_limit_scale,
+                stop: None,
             },
             json,
         ),

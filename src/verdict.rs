@@ -3,6 +3,8 @@
 use crate::scenario::Criteria;
 use serde::Serialize;
 
+pub use crate::error::num::{fixed, mm, short};
+
 /// How a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -154,8 +156,8 @@ pub fn judge(
         push(
             "max_body_drift",
             m.max_body_drift <= lim,
-            format!("{:.3} mm", m.max_body_drift * 1e3),
-            format!("<= {:.3} mm", lim * 1e3),
+            mm(m.max_body_drift, 3),
+            format!("<= {}", mm(lim, 3)),
         );
     }
     if let Some(lim) = c.max_tracking_error_deg {
@@ -163,8 +165,8 @@ pub fn judge(
         push(
             "max_tracking_error_deg",
             v <= lim,
-            format!("{v:.3} deg ({})", m.worst_joint),
-            format!("<= {lim} deg"),
+            format!("{} deg ({})", fixed(v, 3), m.worst_joint),
+            format!("<= {} deg", fixed(lim, 3)),
         );
     }
     let lost_names: Vec<&str> = m.cups_lost.iter().map(|l| l.0.as_str()).collect();
@@ -173,7 +175,7 @@ pub fn judge(
     } else {
         m.cups_lost
             .iter()
-            .map(|(l, k, v, t)| format!("{l} lost at {t:.3} s ({k} {v:.2})"))
+            .map(|(l, k, v, t)| format!("{l} lost at {} s ({k} {})", fixed(*t, 3), fixed(*v, 2)))
             .collect::<Vec<_>>()
             .join("; ")
     };
@@ -216,13 +218,13 @@ pub fn judge(
             let measured = if err.is_nan() {
                 "not attached".to_string()
             } else {
-                format!("{:.2} mm from the goal", err * 1e3)
+                format!("{} from the goal", mm(err, 2))
             };
             push(
                 &format!("cup_at[{}]", a.limb),
                 err.is_finite() && err <= a.tolerance,
                 measured,
-                format!("attached within {:.1} mm", a.tolerance * 1e3),
+                format!("attached within {}", mm(a.tolerance, 1)),
             );
         }
     }
@@ -244,18 +246,19 @@ pub fn judge(
             "obstacles_on_schedule",
             m.schedule_missed == 0 && m.schedule_error <= dt * 1.0001,
             format!(
-                "largest error {:.4} s, {} missed",
-                m.schedule_error, m.schedule_missed
+                "largest error {} s, {} missed",
+                fixed(m.schedule_error, 4),
+                m.schedule_missed
             ),
-            format!("<= {dt} s (one step)"),
+            format!("<= {} s (one step)", fixed(dt, 4)),
         );
     }
     if let Some(r) = &c.cup_reaches {
         push(
             &format!("cup_reaches[{}]", r.limb),
             m.reach_distance <= r.tolerance,
-            format!("closest {:.2} mm from the target", m.reach_distance * 1e3),
-            format!("<= {:.1} mm", r.tolerance * 1e3),
+            format!("closest {} from the target", mm(m.reach_distance, 2)),
+            format!("<= {}", mm(r.tolerance, 1)),
         );
     }
     if c.no_joint_limit.is_some() {
@@ -265,9 +268,9 @@ pub fn judge(
             ok,
             if m.limit_excess > 0.0 {
                 format!(
-                    "{} {:.2} deg past its limit",
+                    "{} {} deg past its limit",
                     m.limit_joint,
-                    m.limit_excess.to_degrees()
+                    fixed(m.limit_excess.to_degrees(), 2)
                 )
             } else {
                 "within limits".into()
@@ -277,7 +280,7 @@ pub fn judge(
     }
     if let Some(lim) = c.min_clearance {
         let measured = if m.min_clearance.is_finite() {
-            format!("{:.1} mm ({})", m.min_clearance * 1e3, m.min_clearance_link)
+            format!("{} ({})", mm(m.min_clearance, 1), m.min_clearance_link)
         } else {
             "no obstacle appeared".to_string()
         };
@@ -285,19 +288,15 @@ pub fn judge(
             "min_clearance",
             m.min_clearance >= lim,
             measured,
-            format!(">= {:.1} mm", lim * 1e3),
+            format!(">= {}", mm(lim, 1)),
         );
     }
     if let Some(lim) = c.surface_clearance {
         push(
             "surface_clearance",
             m.min_surface_gap >= lim,
-            format!(
-                "{:.1} mm ({})",
-                m.min_surface_gap * 1e3,
-                m.min_surface_gap_link
-            ),
-            format!(">= {:.1} mm", lim * 1e3),
+            format!("{} ({})", mm(m.min_surface_gap, 1), m.min_surface_gap_link),
+            format!(">= {}", mm(lim, 1)),
         );
     }
     for a in c.cup_on.iter().flatten() {
@@ -305,7 +304,7 @@ pub fn judge(
         let (passed, measured) = match got {
             Some((_, Some(s), d)) => (
                 *s == a.surface && *d <= a.tolerance,
-                format!("on the {s}, {:.2} mm from the target", d * 1e3),
+                format!("on the {s}, {} from the target", mm(*d, 2)),
             ),
             _ => (false, "not attached".to_string()),
         };
@@ -313,14 +312,14 @@ pub fn judge(
             &format!("cup_on[{}]", a.limb),
             passed,
             measured,
-            format!("on the {} within {:.1} mm", a.surface, a.tolerance * 1e3),
+            format!("on the {} within {}", a.surface, mm(a.tolerance, 1)),
         );
     }
     if c.no_collision.is_some() {
         let measured = if m.min_clearance.is_finite() {
             format!(
-                "smallest clearance {:.1} mm ({})",
-                m.min_clearance * 1e3,
+                "smallest clearance {} ({})",
+                mm(m.min_clearance, 1),
                 m.min_clearance_link
             )
         } else {
@@ -339,21 +338,24 @@ pub fn judge(
             .iter()
             .filter(|s| !s.4)
             .map(|(l, what, v, t, _)| {
-                format!("{l} struck {what} at {:.0} mm/s at {t:.2} s", v * 1e3)
+                format!("{l} struck {what} at {}/s at {} s", mm(*v, 0), fixed(*t, 2))
             })
             .collect();
         push(
             "cup_strikes",
             bad.is_empty(),
             if bad.is_empty() {
-                format!("{} strike(s), all where the cup attached", m.cup_strikes.len())
+                format!(
+                    "{} strike(s), all where the cup attached",
+                    m.cup_strikes.len()
+                )
             } else {
                 bad.join("; ")
             },
             format!(
-                "a free cup meets a surface only where it attaches (within {:.0} mm), at most {:.0} mm/s",
-                cs.near * 1e3,
-                cs.max_speed * 1e3
+                "a free cup meets a surface only where it attaches (within {}), at most {}/s",
+                mm(cs.near, 0),
+                mm(cs.max_speed, 0)
             ),
         );
     }

@@ -27,27 +27,7 @@ fn stand(dir: &Path, file: &str, name: &str, duration: f64) -> PathBuf {
     p
 }
 
-/// Runs `cmd`, killing it if it has not finished after `limit`; None when it hung.
-fn run_within(cmd: &mut Command, limit: Duration) -> Option<Output> {
-    let mut child = cmd
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .stdin(Stdio::null())
-        .spawn()
-        .unwrap();
-    let start = Instant::now();
-    loop {
-        if child.try_wait().unwrap().is_some() {
-            return Some(child.wait_with_output().unwrap());
-        }
-        if start.elapsed() > limit {
-            let _ = child.kill();
-            let _ = child.wait();
-            return None;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
+use common::output_within as run_within;
 
 fn trilimb(args: &[&str]) -> Command {
     let mut c = Command::new(bin());
@@ -323,23 +303,6 @@ fn two_runs_writing_one_log_path_at_once_leave_one_whole_log() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
-/// Runs `args` under a shell whose file-size limit is `kib` KiB with SIGXFSZ ignored: a
-/// write past the limit fails with EFBIG, as on a full disk (which needs root to stage).
-#[cfg(unix)]
-fn with_file_limit(dir: &Path, kib: u32, args: &[&str]) -> Output {
-    let quoted: Vec<String> = args.iter().map(|a| format!("'{a}'")).collect();
-    Command::new("bash")
-        .current_dir(dir)
-        .arg("-c")
-        .arg(format!(
-            "trap '' XFSZ; ulimit -f {kib}; exec '{}' {}",
-            bin(),
-            quoted.join(" ")
-        ))
-        .output()
-        .unwrap()
-}
-
 /// Item 10: with a full disk a run simulated to the end, printed PASS, then an I/O error,
 /// and exited 1 like a failed run. A write error now stops the run with exit code 3 and
 /// leaves no half-written log.
@@ -349,7 +312,7 @@ fn a_log_that_cannot_be_written_stops_the_run_with_exit_code_3() {
     let d = tmp("full");
     let sc = stand(&d, "long.toml", "long", 60.0);
     let start = Instant::now();
-    let o = with_file_limit(
+    let o = common::with_file_limit(
         &d,
         100,
         &["run", "-q", sc.to_str().unwrap(), "--out", "x.mcap"],
@@ -374,7 +337,7 @@ fn a_log_that_cannot_be_written_stops_the_run_with_exit_code_3() {
         "{done:?} {partial:?}"
     );
     // The same in a sweep that records.
-    let o = with_file_limit(
+    let o = common::with_file_limit(
         &d,
         100,
         &[

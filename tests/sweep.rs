@@ -255,3 +255,216 @@ fn sigint_during_a_sweep_finishes_the_open_logs_and_reports_what_completed() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `weak_stand` without its `[randomize]` friction and latency (so those keys can be
+/// varied), with a second stand key left to vary.
+fn plain_stand(dir: &Path) -> PathBuf {
+    let p = weak_stand(dir, 1.0);
+    let text = std::fs::read_to_string(&p)
+        .unwrap()
+        .replace("friction = [0.6, 1.0]\n", "")
+        .replace("perception_latency = [0.0, 0.3]\n", "");
+    let q = dir.join("plain_stand.toml");
+    std::fs::write(&q, text).unwrap();
+    q
+}
+
+fn assert_refused(code: i32, err: &str, names: &[&str]) {
+    assert_eq!(code, 2, "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    for n in names {
+        assert!(err.contains(n), "does not name {n}: {err}");
+    }
+}
+
+/// Issue 25, item 6: `--vary` of a key `[randomize]` draws for every run (friction,
+/// perception latency) binned the runs by a value none of them used, and `--vary seed=`
+/// changed nothing: both refused (exit 2, the key and the `[randomize]` item named), no
+/// run started, no log written.
+#[test]
+fn vary_refuses_a_key_every_run_overrides() {
+    let d = tmp("vary-drawn");
+    let sc = weak_stand(&d, 1.0);
+    let s = sc.to_str().unwrap();
+    for (spec, item) in [
+        ("world.floor_friction=0.5,0.9", "friction"),
+        ("world.wall.friction=0.5,0.9", "friction"),
+        ("perception.latency=0:0.2:0.1", "perception_latency"),
+        ("seed=1,2", "--seed"),
+    ] {
+        let (code, out, err) = sweep(&d, &[s, "--runs", "2", "--vary", spec, "--record", "all"]);
+        let key = spec.split('=').next().unwrap();
+        assert_refused(code, &err, &[key, item]);
+        assert!(out.is_empty(), "{out}");
+        assert!(!d.join("logs").exists(), "{spec}: a log was written");
+    }
+    // Without the [randomize] item the same key is varied.
+    let plain = plain_stand(&d);
+    let (code, out, err) = sweep(
+        &d,
+        &[
+            plain.to_str().unwrap(),
+            "--runs",
+            "1",
+            "--vary",
+            "world.floor_friction=0.5,0.9",
+            "--json",
+            "--record",
+            "none",
+        ],
+    );
+    assert!(code == 0 || code == 1, "{err}");
+    let runs = lines(&out);
+    assert_eq!(runs.len(), 2, "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Issue 25, item 7: `KEY=0:1:1e-300` overflowed the value count to 0 (an empty sweep,
+/// exit 1) and a list had no bound (2,000 values ran). Every count past 1,000 values, a
+/// value given twice (also by a step finer than the values' rounding) and more runs in
+/// all than a sweep may have are refused before any run, naming the key.
+#[test]
+fn vary_bounds_its_value_count_however_it_is_written() {
+    let d = tmp("vary-count");
+    let sc = plain_stand(&d);
+    let s = sc.to_str().unwrap();
+    let list: Vec<String> = (0..2000).map(|i| format!("{}", i as f64 * 1e-4)).collect();
+    let list = format!("world.floor_friction={}", list.join(","));
+    for spec in [
+        "world.floor_friction=0:1:1e-300",
+        "world.floor_friction=0:1:1e-308",
+        "world.floor_friction=0:1e300:1",
+        "world.floor_friction=0:1e-10:1e-12",
+        "world.floor_friction=0.5,0.5",
+        list.as_str(),
+    ] {
+        let start = std::time::Instant::now();
+        let (code, out, err) = sweep(&d, &[s, "--runs", "2", "--vary", spec, "--record", "none"]);
+        assert_refused(code, &err, &["world.floor_friction"]);
+        assert!(out.is_empty(), "{out}");
+        assert!(start.elapsed().as_secs() < 20, "{:?}", start.elapsed());
+    }
+    let (code, _, err) = sweep(
+        &d,
+        &[
+            s,
+            "--runs",
+            "1000000",
+            "--vary",
+            "world.floor_friction=0.5,0.6",
+            "--record",
+            "none",
+        ],
+    );
+    assert_refused(code, &err, &["world.floor_friction", "1000000"]);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Issue 25, item 8: `merge` refused every `--vary` output (each value's lines carry their
+/// own scenario name and digest). Two shards of a `--vary` sweep now merge into exactly
+/// the unsharded sweep's lines (value by value, seed by seed), and a shard of another
+/// varied key is still refused.
+#[test]
+fn shards_of_a_vary_sweep_merge_into_the_unsharded_sweep() {
+    let d = tmp("vary-merge");
+    let sc = plain_stand(&d);
+    let s = sc.to_str().unwrap();
+    let base = [
+        s,
+        "--runs",
+        "4",
+        "--vary",
+        "world.floor_friction=0.4,0.9",
+        "--json",
+        "--record",
+        "none",
+        "--threads",
+        "2",
+    ];
+    let (code, whole, err) = sweep(&d, &base);
+    assert!(code == 0 || code == 1, "{err}");
+    assert_eq!(lines(&whole).len(), 8, "{err}");
+    let mut files = Vec::new();
+    for i in 0..2 {
+        let shard = format!("{i}/2");
+        let (_, out, err) = sweep(&d, &[&base[..], &["--shard", &shard]].concat());
+        assert_eq!(lines(&out).len(), 4, "{err}");
+        let f = d.join(format!("vshard{i}.jsonl"));
+        std::fs::write(&f, out).unwrap();
+        files.push(f);
+    }
+    let o = Command::new(bin())
+        .arg("merge")
+        .args(&files)
+        .arg("--json")
+        .output()
+        .unwrap();
+    let merged = String::from_utf8_lossy(&o.stdout).to_string();
+    assert_eq!(
+        o.status.code(),
+        Some(expected_code(&lines(&whole))),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(lines(&merged), lines(&whole));
+    // A shard of another varied key is another sweep.
+    let (_, out, err) = sweep(
+        &d,
+        &[
+            s,
+            "--runs",
+            "2",
+            "--vary",
+            "perception.latency=0.1",
+            "--json",
+            "--record",
+            "none",
+        ],
+    );
+    let f = d.join("other.jsonl");
+    std::fs::write(&f, out).unwrap();
+    assert!(
+        !lines(&std::fs::read_to_string(&f).unwrap()).is_empty(),
+        "{err}"
+    );
+    let o = Command::new(bin())
+        .arg("merge")
+        .arg(&files[0])
+        .arg(&f)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("other.jsonl"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Issue 25, item 9: `JOB_COMPLETION_INDEX` without `TRILIMB_SHARDS` silently ran every
+/// seed in every pod. Half of either pair of sharding variables is refused (exit 2, both
+/// variables named), before any run.
+#[test]
+fn half_a_shard_pair_in_the_environment_is_refused() {
+    let d = tmp("half-shard");
+    let sc = plain_stand(&d);
+    for (set, other) in [
+        ("JOB_COMPLETION_INDEX", "TRILIMB_SHARDS"),
+        ("TRILIMB_SHARDS", "JOB_COMPLETION_INDEX"),
+        ("SLURM_ARRAY_TASK_ID", "SLURM_ARRAY_TASK_COUNT"),
+        ("SLURM_ARRAY_TASK_COUNT", "SLURM_ARRAY_TASK_ID"),
+    ] {
+        let o = Command::new(bin())
+            .current_dir(&d)
+            .env_remove("JOB_COMPLETION_INDEX")
+            .env_remove("TRILIMB_SHARDS")
+            .env_remove("SLURM_ARRAY_TASK_ID")
+            .env_remove("SLURM_ARRAY_TASK_COUNT")
+            .env(set, "1")
+            .args(["sweep", sc.to_str().unwrap(), "--runs", "4", "--json"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_refused(o.status.code().unwrap_or(-1), &err, &[set, other]);
+        assert!(o.stdout.is_empty());
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -14,6 +14,8 @@ use crate::run::{run, EventKind, RunOptions};
 use crate::scenario::Scenario;
 use serde::Serialize;
 use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 /// A planner `compare` can run: a reach planner, with an edit of the VSGA's rules.
 #[derive(Debug, Clone, Copy)]
@@ -314,13 +316,22 @@ fn from_events<'a>(events: impl Iterator<Item = &'a PlanEvent>, r: &mut CompareR
 }
 
 /// How `compare` runs.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct CompareOptions {
     /// On the model alone ([`super::kinematic`]).
     pub kinematic: bool,
     /// Factor on the cups' holding limits (pull-off, shear, peel), so that stance-cup
     /// physics does not decide a physical comparison; 1: the model's own.
     pub cup_limit_scale: f64,
+    /// Raised (SIGINT, SIGTERM) to stop: no run starts after it, a physical run going on
+    /// ends as interrupted, and only the runs that finished are returned.
+    pub stop: Option<Arc<AtomicBool>>,
+}
+
+impl CompareOptions {
+    fn stopped(&self) -> bool {
+        self.stop.as_ref().is_some_and(|f| f.load(Ordering::SeqCst))
+    }
 }
 
 impl Default for CompareOptions {
@@ -328,6 +339,7 @@ impl Default for CompareOptions {
         CompareOptions {
             kinematic: false,
             cup_limit_scale: 1.0,
+            stop: None,
         }
     }
 }
@@ -353,8 +365,10 @@ pub fn compare(
 
 /// Runs `sc` with each variant for each seed, one run per core at a time (each run is
 /// deterministic; the order of results is variant then seed), calling `on_run(run,
-/// finished, total)` as each run finishes (in whatever order they finish). Err: a
-/// variant the scenario cannot take.
+/// finished, total)` as each run finishes (in whatever order they finish). With
+/// `opts.stop` raised, runs not started are left out and a physical run going on ends
+/// early and is left out too: the results are the runs that finished. Err: a variant the
+/// scenario cannot take.
 pub fn compare_with(
     model: &RobotModel,
     sc: &Scenario,
@@ -390,10 +404,13 @@ pub fn compare_with(
         .flat_map(|i| seeds.iter().map(move |s| (i, *s)))
         .collect();
     let finished = std::sync::atomic::AtomicUsize::new(0);
-    let runs: Result<Vec<CompareRun>, String> = jobs
+    let runs: Result<Vec<Option<CompareRun>>, String> = jobs
         .par_iter()
         .with_max_len(1)
         .map(|&(i, seed)| {
+            if opts.stopped() {
+                return Ok(None);
+            }
             let (name, cfg, s) = &setups[i];
             let mut out = CompareRun {
                 planner: name.clone(),
@@ -430,9 +447,14 @@ pub fn compare_with(
                     s,
                     &RunOptions {
                         seed: Some(seed),
+                        stop: opts.stop.clone(),
                         ..RunOptions::default()
                     },
                 );
+                if r.verdict.status == crate::verdict::Status::Interrupted {
+                    // Cut short: it says nothing about the planner.
+                    return Ok(None);
+                }
                 let m = &r.metrics;
                 out.passed = r.verdict.passed();
                 out.failed_criteria = r.verdict.failed_measured();
@@ -452,10 +474,10 @@ pub fn compare_with(
             }
             let n = finished.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
             on_run(&out, n, jobs.len());
-            Ok(out)
+            Ok(Some(out))
         })
         .collect();
-    let runs = runs?;
+    let runs: Vec<CompareRun> = runs?.into_iter().flatten().collect();
     let summaries = planners.iter().map(|p| summary(p, &runs)).collect();
     Ok((runs, summaries))
 }

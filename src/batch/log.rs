@@ -123,7 +123,10 @@ impl LogSink {
         }
     }
 
-    fn watch(&self) {
+    fn watch(&mut self) {
+        if let Some(r) = self.recorder.as_mut() {
+            r.check_write();
+        }
         let outer = self
             .outer
             .as_ref()
@@ -192,12 +195,28 @@ fn resolved(path: &Path) -> PathBuf {
 /// Refuses a log path that would replace one of the run's input files, a folder, a device
 /// or FIFO, or a file that is not an MCAP log (a log replaces only an older log).
 pub fn check_log_path(path: &Path, inputs: &[PathBuf]) -> Result<(), crate::error::BadInput> {
+    check_output_file(path, "--out", inputs, "an MCAP log", &|head| {
+        head.starts_with(mcap::MAGIC)
+    })
+}
+
+/// Refuses an output file (`option` names it) that would replace one of the command's
+/// input files, a folder, a device or FIFO, or an existing file that is not `kind` (`is_kind`
+/// judges its first 64 bytes; an empty file may be replaced): an output replaces only an
+/// older output of its own kind.
+pub fn check_output_file(
+    path: &Path,
+    option: &str,
+    inputs: &[PathBuf],
+    kind: &str,
+    is_kind: &dyn Fn(&[u8]) -> bool,
+) -> Result<(), crate::error::BadInput> {
     use std::io::Read;
-    let bad = |p: String| crate::error::BadInput::new(path, "--out", p);
+    let bad = |p: String| crate::error::BadInput::new(path, option, p);
     let target = resolved(path);
     if let Some(i) = inputs.iter().find(|i| resolved(i) == target) {
         return Err(bad(format!(
-            "is an input of the run ({}): refusing to overwrite it",
+            "is an input of the command ({}): refusing to overwrite it",
             i.display()
         )));
     }
@@ -210,11 +229,34 @@ pub fn check_log_path(path: &Path, inputs: &[PathBuf]) -> Result<(), crate::erro
         ));
     }
     let mut head = Vec::new();
-    let read = std::fs::File::open(path).and_then(|f| f.take(8).read_to_end(&mut head));
-    if read.is_err() || (!head.is_empty() && !head.starts_with(mcap::MAGIC)) {
-        return Err(bad(
-            "exists and is not an MCAP log: refusing to overwrite it".into(),
-        ));
+    let read = std::fs::File::open(path).and_then(|f| f.take(64).read_to_end(&mut head));
+    if read.is_err() || (!head.is_empty() && !is_kind(&head)) {
+        return Err(bad(format!(
+            "exists and is not {kind}: refusing to overwrite it (remove it, or write elsewhere)"
+        )));
     }
     Ok(())
+}
+
+/// Refuses an output folder (`option` names it) that exists as something other than a
+/// folder, or that is one of the command's input files.
+pub fn check_output_dir(
+    path: &Path,
+    option: &str,
+    inputs: &[PathBuf],
+) -> Result<(), crate::error::BadInput> {
+    let bad = |p: String| crate::error::BadInput::new(path, option, p);
+    let target = resolved(path);
+    if let Some(i) = inputs.iter().find(|i| resolved(i) == target) {
+        return Err(bad(format!(
+            "is an input of the command ({}): {option} takes a folder for the figures",
+            i.display()
+        )));
+    }
+    match std::fs::metadata(path) {
+        Ok(m) if !m.is_dir() => Err(bad(format!(
+            "exists and is not a folder: {option} takes a folder for the figures (it is created if missing); give another path or remove the file"
+        ))),
+        _ => Ok(()),
+    }
 }

@@ -35,8 +35,9 @@ pub struct SuiteCase {
     pub scenario: String,
     pub planner: String,
     pub seed: u64,
-    /// pass, fail, physics_diverged, interrupted, timeout, bad_input, error (the run
-    /// panicked, or its log could not be written), not_run
+    /// pass, fail, physics_diverged, interrupted, timeout, bad_input, write_error (its
+    /// log could not be written: the run stopped at the next control tick), error (the
+    /// run panicked), not_run
     pub status: String,
     pub passed: bool,
     /// "criterion: measured (expected ...)" of each failed criterion.
@@ -47,6 +48,23 @@ pub struct SuiteCase {
     pub sim_time: f64,
     pub wall_time: f64,
     pub log: Option<PathBuf>,
+}
+
+/// Every file a suite of `files` reads: the scenarios, and the model sidecars, URDFs and
+/// rule files of those that load (an output path must be none of them).
+pub fn inputs_of(files: &[PathBuf]) -> Vec<PathBuf> {
+    let mut out = files.to_vec();
+    for f in files {
+        let Ok(sc) = Scenario::load(f) else { continue };
+        if let Some(c) = &sc.task.compliance {
+            out.push(f.parent().unwrap_or(Path::new(".")).join(&c.rules));
+        }
+        out.push(sc.model_path.clone());
+        if let Ok(m) = crate::model::RobotModel::load(&sc.model_path) {
+            out.push(m.urdf_path);
+        }
+    }
+    out
 }
 
 /// The scenario files of `dir` (`*.toml`), sorted by name.
@@ -148,7 +166,7 @@ fn run_loaded(file: &Path, l: &Loaded, opts: &SuiteOptions, runner: &Runner) -> 
         }
         match LogSink::create(&l.log, opts.command_line.clone(), Some(opts.stop.clone())) {
             Ok(s) => sink = Some(s),
-            Err(e) => return case_of_error(file, "error", e.to_string()),
+            Err(e) => return case_of_error(file, WRITE_ERROR, e.to_string()),
         }
     }
     let run_opts = RunOptions {
@@ -197,7 +215,7 @@ fn run_loaded(file: &Path, l: &Loaded, opts: &SuiteOptions, runner: &Runner) -> 
         planner: sc.task.planner.clone(),
         seed: r.seed,
         status: if error.is_some() {
-            "error".to_string()
+            WRITE_ERROR.to_string()
         } else {
             r.verdict.status.name().to_string()
         },
@@ -266,10 +284,16 @@ pub fn run_suite_with(files: &[PathBuf], opts: &SuiteOptions, runner: &Runner) -
     cases
 }
 
-/// The exit code of a suite: 0 every scenario passed, 2 some file is bad input, else 1.
+/// The status of a case whose log could not be written (a full or read-only disk).
+pub const WRITE_ERROR: &str = "write_error";
+
+/// The exit code of a suite: 0 every scenario passed, 2 some file is bad input, 3 some
+/// log could not be written, else 1.
 pub fn exit_code(cases: &[SuiteCase]) -> u8 {
     if cases.iter().any(|c| c.status == "bad_input") {
         2
+    } else if cases.iter().any(|c| c.status == WRITE_ERROR) {
+        3
     } else if !cases.is_empty() && cases.iter().all(|c| c.passed) {
         0
     } else {

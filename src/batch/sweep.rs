@@ -70,10 +70,29 @@ pub struct RunLine {
     /// refuses lines of different inputs.
     #[serde(default)]
     pub inputs: Option<String>,
+    /// The key and value of a `sweep --vary` run (its `scenario` is then
+    /// `<name>@<key>=<value>`); absent in a plain sweep.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub varied: Option<Varied>,
     pub timing: Timing,
 }
 
+/// The scenario key a `sweep --vary` set, and its value in this run.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Varied {
+    pub key: String,
+    pub value: f64,
+}
+
 impl RunLine {
+    /// The scenario's name as its file gives it (without a `--vary` value).
+    pub fn base_scenario(&self) -> &str {
+        match &self.varied {
+            Some(_) => self.scenario.split('@').next().unwrap_or(&self.scenario),
+            None => &self.scenario,
+        }
+    }
+
     /// The run ended early on SIGINT/SIGTERM: it says nothing about the robot, and a
     /// rerun of its seed replaces it in `merge`.
     pub fn interrupted(&self) -> bool {
@@ -128,12 +147,24 @@ pub fn shard_from_env(get: impl Fn(&str) -> Option<String>) -> Result<Option<(u6
             })
             .transpose()
     };
-    let pair = match (num("SLURM_ARRAY_TASK_ID")?, num("SLURM_ARRAY_TASK_COUNT")?) {
-        (Some(i), Some(n)) => Some((i, n, "SLURM_ARRAY_TASK_ID")),
-        _ => match (num("JOB_COMPLETION_INDEX")?, num("TRILIMB_SHARDS")?) {
-            (Some(i), Some(n)) => Some((i, n, "JOB_COMPLETION_INDEX")),
-            _ => None,
-        },
+    // Half of a pair is a job that meant to shard and did not say how: every pod would run
+    // every seed, so it is refused rather than ignored.
+    let half = |(ik, nk): (&str, &str)| -> Result<Option<(u64, u64, &'static str)>, String> {
+        match (num(ik)?, num(nk)?) {
+            (Some(i), Some(n)) => Ok(Some((i, n, if ik.starts_with("SLURM") { "SLURM_ARRAY_TASK_ID" } else { "JOB_COMPLETION_INDEX" }))),
+            (Some(_), None) => Err(format!(
+                "{ik} is set but {nk} is not: set {nk} to the number of shards (or pass --shard I/N)"
+            )),
+            (None, Some(_)) => Err(format!(
+                "{nk} is set but {ik} is not: set both (or pass --shard I/N)"
+            )),
+            (None, None) => Ok(None),
+        }
+    };
+    let slurm = half(("SLURM_ARRAY_TASK_ID", "SLURM_ARRAY_TASK_COUNT"))?;
+    let pair = match slurm {
+        Some(p) => Some(p),
+        None => half(("JOB_COMPLETION_INDEX", "TRILIMB_SHARDS"))?,
     };
     match pair {
         Some((i, n, k)) if n == 0 || i >= n => {
@@ -259,6 +290,7 @@ pub fn run_one(
             log: None,
             log_error,
             inputs: Some(inputs.to_string()),
+            varied: None,
             timing: Timing {
                 wall: 0.0,
                 plan_median: None,
@@ -281,6 +313,7 @@ pub fn run_one(
         log,
         log_error,
         inputs: Some(inputs.to_string()),
+        varied: None,
         timing: Timing {
             wall: r.wall_time,
             plan_median: median(&mut plan_times),
@@ -375,11 +408,13 @@ pub fn exit_code(lines: &[RunLine]) -> u8 {
 /// Largest result file `merge` reads (bytes).
 pub const MAX_RESULT_BYTES: u64 = 1 << 30;
 
-/// Reads and merges result files (JSON lines) into seed order. A seed whose run was
-/// interrupted is replaced by a completed run of the same seed (a rerun). Err: a file that
-/// cannot be read or is not a regular file, a line that is not a run line (file:line
-/// named), lines of different sweeps (another scenario, planner or input files), a seed
-/// completed twice, or no lines at all.
+/// Reads and merges result files (JSON lines) into seed order; the lines of a
+/// `sweep --vary` by value (in the order the files first give the values), then seed, as
+/// the unsharded sweep writes them. A seed whose run was interrupted is replaced by a
+/// completed run of the same seed and value (a rerun). Err: a file that cannot be read or
+/// is not a regular file, a line that is not a run line (file:line named), lines of
+/// different sweeps (another scenario, planner, input files or varied key), a seed
+/// completed twice for one value, or no lines at all.
 pub fn merge(files: &[PathBuf]) -> Result<Vec<RunLine>, String> {
     let mut all: Vec<(RunLine, String)> = Vec::new();
     for f in files {
@@ -392,17 +427,30 @@ pub fn merge(files: &[PathBuf]) -> Result<Vec<RunLine>, String> {
             let l: RunLine = serde_json::from_str(line)
                 .map_err(|e| format!("{at}: not a sweep result line: {e}"))?;
             if let Some((first, first_at)) = all.first() {
-                let same = (&l.scenario, &l.planner, &l.inputs)
-                    == (&first.scenario, &first.planner, &first.inputs);
-                if !same {
+                let id = |l: &RunLine| {
+                    (
+                        l.base_scenario().to_string(),
+                        l.planner.clone(),
+                        l.inputs.clone(),
+                        l.varied.as_ref().map(|v| v.key.clone()),
+                    )
+                };
+                if id(&l) != id(first) {
+                    let vary = |l: &RunLine| {
+                        l.varied
+                            .as_ref()
+                            .map_or(String::new(), |v| format!(", --vary {}", v.key))
+                    };
                     return Err(format!(
-                        "{at}: a run of another sweep ({} with {}, inputs {}) than {first_at} ({} with {}, inputs {}): merge only shards of one sweep",
-                        l.scenario,
+                        "{at}: a run of another sweep ({} with {}, inputs {}{}) than {first_at} ({} with {}, inputs {}{}): merge only shards of one sweep",
+                        l.base_scenario(),
                         l.planner,
                         l.inputs.as_deref().unwrap_or("-"),
-                        first.scenario,
+                        vary(&l),
+                        first.base_scenario(),
                         first.planner,
                         first.inputs.as_deref().unwrap_or("-"),
+                        vary(first),
                     ));
                 }
             }
@@ -419,15 +467,31 @@ pub fn merge(files: &[PathBuf]) -> Result<Vec<RunLine>, String> {
                 .join(", ")
         ));
     }
-    // Per seed, a completed run wins over an interrupted one.
-    all.sort_by_key(|(l, _)| (l.seed, !l.interrupted()));
+    // The values in the order the files first give them.
+    let mut values: Vec<u64> = Vec::new();
+    for (l, _) in &all {
+        let v = l.varied.as_ref().map_or(0, |v| v.value.to_bits());
+        if !values.contains(&v) {
+            values.push(v);
+        }
+    }
+    let value_index = |l: &RunLine| {
+        let v = l.varied.as_ref().map_or(0, |v| v.value.to_bits());
+        values.iter().position(|x| *x == v).unwrap_or(0)
+    };
+    // Per value and seed, a completed run wins over an interrupted one.
+    all.sort_by_key(|(l, _)| (value_index(l), l.seed, !l.interrupted()));
     let mut out: Vec<(RunLine, String)> = Vec::with_capacity(all.len());
     for (l, at) in all {
         match out.last_mut() {
-            Some((prev, prev_at)) if prev.seed == l.seed => {
+            Some((prev, prev_at)) if prev.seed == l.seed && prev.varied == l.varied => {
                 if !prev.interrupted() && !l.interrupted() {
+                    let of = l
+                        .varied
+                        .as_ref()
+                        .map_or(String::new(), |v| format!(" with {} = {}", v.key, v.value));
                     return Err(format!(
-                        "seed {} was run twice ({prev_at} and {at})",
+                        "seed {}{of} was run twice ({prev_at} and {at})",
                         l.seed
                     ));
                 }

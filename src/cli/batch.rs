@@ -1,21 +1,25 @@
 //! `trilimb suite`, `sweep`, `merge` and `compare`.
 
-use super::{load, stop_flag, Out, EXIT_BAD_INPUT, EXIT_PASS, EXIT_WRITE_ERROR};
+use super::{load, stop_flag, Out, EXIT_BAD_INPUT, EXIT_FAIL, EXIT_PASS, EXIT_WRITE_ERROR};
 use crate::batch::sweep::{RecordMode, RunLine};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 use std::sync::Mutex;
 
 /// `trilimb compare SCENARIO --planners a,b --seeds FIRST..=LAST [--kinematic]
-/// [--cup-limit-scale K] [--json]`: 0 when it ran, 2 on bad input, 3 when standard output
-/// could not be written. Each finished run is reported on stderr as it finishes.
+/// [--cup-limit-scale K] [--json]`: 0 when it ran, 1 when SIGINT or SIGTERM stopped it
+/// (the table, or JSON, of the runs that finished is still written, and stderr says how
+/// many did), 2 on bad input, 3 when standard output could not be written. Each finished
+/// run is reported on stderr as it finishes.
 pub fn compare(
     path: &Path,
     planners: &[String],
     seeds: (u64, u64),
-    opts: crate::batch::compare::CompareOptions,
+    mut opts: crate::batch::compare::CompareOptions,
     json: bool,
 ) -> u8 {
+    let stop = stop_flag();
+    opts.stop = Some(stop.clone());
     let kinematic = opts.kinematic;
     let (sc, model) = match load(path, None) {
         Ok(x) => x,
@@ -37,6 +41,7 @@ pub fn compare(
         seeds.len(),
         planners.len() * seeds.len()
     );
+    let cup_limit_scale = opts.cup_limit_scale;
     let done = crate::batch::compare::compare_with(
         &model,
         &sc,
@@ -65,7 +70,8 @@ pub fn compare(
             &serde_json::json!({
                 "scenario": sc.name,
                 "mode": if kinematic { "kinematic" } else { "physical" },
-                "cup_limit_scale": opts.cup_limit_scale,
+                "cup_limit_scale": cup_limit_scale,
+                "interrupted": stop.load(Ordering::SeqCst),
                 "summary": summaries,
                 "runs": runs,
             })
@@ -73,6 +79,14 @@ pub fn compare(
         );
     } else {
         out.print(&crate::batch::compare::table(&sc.name, &summaries));
+    }
+    let total = planners.len() * seeds.len();
+    if stop.load(Ordering::SeqCst) {
+        say!(
+            "interrupted: {} of {total} runs finished; the table is of those (runs cut short are left out)",
+            runs.len()
+        );
+        return out.finish(EXIT_FAIL);
     }
     out.finish(EXIT_PASS)
 }
@@ -90,7 +104,8 @@ pub struct SuiteArgs {
 }
 
 /// `trilimb suite [DIR]`: 0 when every scenario passes, 2 when a file is bad input (or the
-/// folder cannot be read), 3 when the JUnit report or standard output cannot be written,
+/// folder cannot be read), 3 when a log, the JUnit report or standard output cannot be
+/// written,
 /// else 1.
 pub fn suite(args: &SuiteArgs) -> u8 {
     let files = match crate::batch::suite::discover(&args.dir) {
@@ -104,6 +119,24 @@ pub fn suite(args: &SuiteArgs) -> u8 {
             return EXIT_BAD_INPUT;
         }
     };
+    if let Some(path) = &args.junit {
+        let inputs = crate::batch::suite::inputs_of(&files);
+        let is_xml = |head: &[u8]| {
+            let t = String::from_utf8_lossy(head);
+            let t = t.trim_start();
+            t.starts_with("<?xml") || t.starts_with("<testsuites")
+        };
+        if let Err(e) = crate::batch::log::check_output_file(
+            path,
+            "--junit",
+            &inputs,
+            "a JUnit XML report",
+            &is_xml,
+        ) {
+            say!("error: bad input: {e}");
+            return EXIT_BAD_INPUT;
+        }
+    }
     let started = std::time::Instant::now();
     let opts = crate::batch::suite::SuiteOptions {
         record: args.record,
@@ -203,6 +236,13 @@ pub fn sweep(args: &SweepArgs) -> u8 {
             args.runs
         );
         return EXIT_BAD_INPUT;
+    }
+    if let Some(dir) = &args.report {
+        let inputs = crate::batch::input_files(&sc, &model);
+        if let Err(e) = crate::batch::log::check_output_dir(dir, "--report", &inputs) {
+            say!("error: bad input: {e}");
+            return EXIT_BAD_INPUT;
+        }
     }
     if args.record != RecordMode::None {
         let first = crate::batch::default_log_path(&sc.name, args.seed);

@@ -7,6 +7,10 @@ use std::path::Path;
 /// Largest `--fk` file read (bytes).
 pub const MAX_FK_BYTES: u64 = 16 << 20;
 
+/// rad, the largest joint angle `--fk` takes (past it an f64 angle has lost its
+/// precision for the sine and cosine).
+pub const MAX_FK_ANGLE: f64 = 1000.0;
+
 /// One configuration of `trilimb model --fk`.
 #[derive(serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -66,10 +70,13 @@ pub fn model(path: &Path, fk: Option<&Path>) -> u8 {
                     "no such joint in the model".into(),
                 );
             };
-            if !v.is_finite() {
+            if !v.is_finite() || v.abs() > MAX_FK_ANGLE {
                 return bad(
                     format!("[{i}].q.{name}"),
-                    format!("angle must be finite, got {v}"),
+                    format!(
+                        "angle must be finite and within ±{MAX_FK_ANGLE} rad, got {}",
+                        crate::error::num::short(*v)
+                    ),
                 );
             }
             q[j] = *v;
@@ -77,12 +84,26 @@ pub fn model(path: &Path, fk: Option<&Path>) -> u8 {
         let base = match &c.base {
             None => nalgebra::Isometry3::identity(),
             Some(b) => {
-                let quat = nalgebra::Quaternion::new(b.wxyz[0], b.wxyz[1], b.wxyz[2], b.wxyz[3]);
-                if b.xyz.iter().chain(b.wxyz.iter()).any(|v| !v.is_finite()) || quat.norm() < 1e-12
+                // Scaled by its largest entry before it is normalised: the norm of
+                // (1e300, 1e300, 0, 0) overflows to infinity, and dividing by it gives
+                // (0, 0, 0, 0); scaled, any finite non-zero wxyz is one rotation.
+                let largest = b.wxyz.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let w = b.wxyz.map(|v| if largest > 0.0 { v / largest } else { v });
+                let quat = nalgebra::Quaternion::new(w[0], w[1], w[2], w[3]);
+                let far = b
+                    .xyz
+                    .iter()
+                    .any(|v| v.abs() > crate::scenario::limits::DISTANCE);
+                if b.xyz.iter().chain(b.wxyz.iter()).any(|v| !v.is_finite())
+                    || largest == 0.0
+                    || far
                 {
                     return bad(
                         format!("[{i}].base"),
-                        "xyz and wxyz must be finite and wxyz non-zero".into(),
+                        format!(
+                            "xyz must be finite and within ±{} m, wxyz finite and non-zero",
+                            crate::scenario::limits::DISTANCE
+                        ),
                     );
                 }
                 nalgebra::Isometry3::from_parts(

@@ -12,6 +12,7 @@ mod steps;
 
 pub use event::{ExecEvent, StepLabel};
 
+use crate::error::num::mm;
 use crate::kin;
 use crate::model::RobotModel;
 use crate::plan::step::{AnklePath, LimbPath, Settle, Step, SwingPath};
@@ -168,6 +169,7 @@ impl Executor {
     pub fn restart(&mut self) {
         self.queue.clear();
         self.active = None;
+        self.label = None;
         self.done = false;
     }
 
@@ -198,11 +200,15 @@ impl Executor {
             let Some(active) = self.active.take() else {
                 if let Some(step) = self.queue.pop_front() {
                     let (a, label) = self.begin(model, obs, step, &mut out);
-                    out.events.push(ExecEvent::Started(label));
+                    out.events.push(ExecEvent::Started(label.clone()));
+                    // The step's end conditions are judged against it (`end_step`).
+                    self.label = Some(label);
                     // A step advances on the tick it starts (its clock at zero).
+                    let attach = attach_of(&a);
                     self.active = Some(a);
                     if self.advance(model, problem, planner, termination, 0.0, true, &mut out) {
                         self.active = None;
+                        self.step_done(model, obs, attach, &mut out);
                         continue;
                     }
                     break;
@@ -220,11 +226,7 @@ impl Executor {
             self.active = Some(active);
             if self.advance(model, problem, planner, termination, dt, false, &mut out) {
                 self.active = None;
-                if let Some((limb, target)) = attach {
-                    self.held[limb] = true;
-                    self.attached_error(model, obs, limb, target, &mut out);
-                }
-                self.end_step(model, obs, &mut out);
+                self.step_done(model, obs, attach, &mut out);
                 continue;
             }
             break;
@@ -248,9 +250,26 @@ impl Executor {
         }
     }
 
-    /// A step's end conditions: the body within the drift limit of its plan; logged.
-    fn end_step(&mut self, model: &RobotModel, obs: &Observation, out: &mut Output) {
-        let _ = model;
+    /// A step that finished: an attach's cup is held from now on and its face error
+    /// judged, then the step's end conditions.
+    fn step_done(
+        &mut self,
+        model: &RobotModel,
+        obs: &Observation,
+        attach: Option<(usize, Option<Vector3<f64>>)>,
+        out: &mut Output,
+    ) {
+        if let Some((limb, target)) = attach {
+            self.held[limb] = true;
+            self.attached_error(model, obs, limb, target, out);
+        }
+        self.end_step(obs, out);
+    }
+
+    /// A step's end conditions: the body within the drift limit (`task.drift_limit`, m)
+    /// of its planned pose, judged at the end of every step (a step the planner dropped
+    /// for a re-plan has no end); logged.
+    fn end_step(&mut self, obs: &Observation, out: &mut Output) {
         let Some(step) = self.label.take() else {
             return;
         };
@@ -258,10 +277,10 @@ impl Executor {
         let drift = (obs.base.translation.vector - base.translation.vector).norm();
         if drift > self.config.drift_limit && self.failed.is_none() {
             self.failed = Some(format!(
-                "after the step ({}) the body is {:.1} mm from its plan (limit {:.1} mm)",
+                "after the step ({}) the body is {} from its plan (limit {})",
                 ExecEvent::Started(step.clone()),
-                drift * 1e3,
-                self.config.drift_limit * 1e3
+                mm(drift, 1),
+                mm(self.config.drift_limit, 1)
             ));
         }
         let attach_error = out.pending_attach_error.take();
@@ -291,10 +310,10 @@ impl Executor {
         out.pending_attach_error = Some(e);
         if e > self.config.attach_tolerance && self.failed.is_none() {
             self.failed = Some(format!(
-                "cup {} gripped {:.1} mm from its target (tolerance {:.1} mm)",
+                "cup {} gripped {} from its target (tolerance {})",
                 model.limbs[limb].name,
-                e * 1e3,
-                self.config.attach_tolerance * 1e3
+                mm(e, 1),
+                mm(self.config.attach_tolerance, 1)
             ));
         }
     }

@@ -3,8 +3,10 @@
 //!
 //! Frames follow REP-103 (x forward, y left, z up); units are SI (m, kg, rad).
 
+pub mod limits;
 mod sidecar;
 mod urdf;
+mod xml;
 
 pub use sidecar::{AnkleParams, BarSpec, CupParams, WormParams};
 
@@ -26,6 +28,20 @@ pub const MAX_BARS: usize = 64;
 
 /// Most contact spheres on one bar (`bar.count`; the paper uses 6).
 pub const MAX_SPHERES_PER_BAR: usize = 1000;
+
+/// Most links of a URDF (this robot has 22), and so most joints.
+pub const MAX_LINKS: usize = 1000;
+
+/// Most collision shapes of one link, and of the whole URDF: each is checked against every
+/// obstacle at every control tick.
+pub const MAX_SHAPES_PER_LINK: usize = 100;
+pub const MAX_SHAPES: usize = 1000;
+
+/// The limbs' names, each given once (scenarios, rule files and logs use them).
+pub const LIMB_NAMES: [&str; 3] = ["a", "b", "c"];
+
+/// The paper's joint numbers on the moving limb (`paper_joint_map` keys theta3..theta7).
+pub const PAPER_JOINTS: std::ops::RangeInclusive<u8> = 3..=7;
 
 /// A simple collision or visual primitive in its link's frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -233,15 +249,6 @@ fn pose_of(p: &urdf_rs::Pose) -> Isometry3<f64> {
     )
 }
 
-fn finite_pos(file: &Path, key: &str, v: f64) -> Result<()> {
-    if !v.is_finite() || v <= 0.0 {
-        return Err(
-            BadInput::new(file, key, format!("must be a finite number > 0, got {v}")).into(),
-        );
-    }
-    Ok(())
-}
-
 fn build(
     sidecar_path: &Path,
     sidecar_text: &str,
@@ -251,34 +258,9 @@ fn build(
 ) -> Result<RobotModel> {
     let sp = sidecar_path;
     let up = urdf_path;
-    // Sidecar numbers.
+    // Sidecar numbers, each within its physical bound.
+    side.check(sp)?;
     let w = side.worm;
-    for (k, v) in [
-        ("worm.speed_limit", w.speed_limit),
-        ("worm.drive_torque", w.drive_torque),
-        ("worm.hold_torque", w.hold_torque),
-        ("worm.stiffness", w.stiffness),
-        ("worm.damping", w.damping),
-        ("worm.armature", w.armature),
-        ("worm.stall_error_deg", w.stall_error_deg),
-        ("ankle.stiffness", side.ankle.stiffness),
-        ("ankle.damping", side.ankle.damping),
-        ("ankle.brake_stiffness", side.ankle.brake_stiffness),
-        ("ankle.brake_damping", side.ankle.brake_damping),
-        ("ankle.brake_torque", side.ankle.brake_torque),
-        ("cup.attach_distance", side.cup.attach_distance),
-        ("cup.attach_max_tilt_deg", side.cup.attach_max_tilt_deg),
-        ("cup.attach_max_speed", side.cup.attach_max_speed),
-        ("cup.attach_max_spin", side.cup.attach_max_spin),
-        ("cup.vacuum_delay", side.cup.vacuum_delay),
-        ("cup.pull_off", side.cup.pull_off),
-        ("cup.shear", side.cup.shear),
-        ("cup.peel", side.cup.peel),
-        ("cup.load_window", side.cup.load_window),
-        ("cup.friction", side.cup.friction),
-    ] {
-        finite_pos(sp, k, v)?;
-    }
     if w.hold_torque < w.drive_torque {
         return Err(BadInput::new(
             sp,
@@ -288,6 +270,7 @@ fn build(
         .into());
     }
 
+    xml::check_structure(up, &urdf_text)?;
     let robot = urdf_rs::read_from_string(&urdf_text)
         .map_err(|e| BadInput::new(up, "", format!("not a valid URDF: {e}")))?;
     if robot.links.is_empty() {
@@ -321,6 +304,23 @@ fn build(
     let mut assigned: Vec<(JointId, JointDrive, usize)> = Vec::new();
     for (li, l) in side.limb.iter().enumerate() {
         let key = format!("limb[{li}]");
+        // Scenarios, rule files and logs name the limbs a, b and c: each once.
+        if !LIMB_NAMES.contains(&l.name.as_str()) {
+            return Err(BadInput::new(
+                sp,
+                format!("{key}.name"),
+                format!("'{}' is not a limb name (a, b or c)", l.name),
+            )
+            .into());
+        }
+        if side.limb[..li].iter().any(|o| o.name == l.name) {
+            return Err(BadInput::new(
+                sp,
+                format!("{key}.name"),
+                format!("limb '{}' is listed twice", l.name),
+            )
+            .into());
+        }
         if l.worm.len() != 3 {
             return Err(BadInput::new(
                 sp,
@@ -445,10 +445,9 @@ fn build(
             )
             .into());
         }
-        finite_pos(sp, &format!("{key}.radius"), b.radius)?;
-        if !b.from.is_finite() || !b.to.is_finite() {
-            return Err(BadInput::new(sp, format!("{key}.from"), "must be finite").into());
-        }
+        limits::check(sp, &format!("{key}.radius"), b.radius, limits::SHAPE_SIZE)?;
+        limits::check(sp, &format!("{key}.from"), b.from, limits::OFFSET)?;
+        limits::check(sp, &format!("{key}.to"), b.to, limits::OFFSET)?;
         for l in &limbs {
             let name = format!("{}_{}", l.name, b.link_suffix);
             let link = *index.get(name.as_str()).ok_or_else(|| {
@@ -477,8 +476,17 @@ fn build(
         let n: u8 = k
             .strip_prefix("theta")
             .and_then(|s| s.parse().ok())
+            .filter(|n| PAPER_JOINTS.contains(n))
             .ok_or_else(|| {
-                BadInput::new(sp, format!("paper_joint_map.{k}"), "keys are theta<N>")
+                BadInput::new(
+                    sp,
+                    format!("paper_joint_map.{k}"),
+                    format!(
+                        "is not one of the paper's joints on the moving limb (theta{} to theta{})",
+                        PAPER_JOINTS.start(),
+                        PAPER_JOINTS.end()
+                    ),
+                )
             })?;
         let role = match v.as_str() {
             "hip_yaw" => 0,

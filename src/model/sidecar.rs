@@ -1,8 +1,10 @@
 //! The sidecar file beside the URDF: actuators, cups, contact spheres and the paper's
 //! joint map (what URDF cannot say).
 
+use super::limits::{self, Bound};
 use serde::Deserialize;
 use std::collections::BTreeMap;
+use std::path::Path;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -102,4 +104,56 @@ pub struct BarSpec {
     pub from: f64,
     pub to: f64,
     pub radius: f64,
+}
+
+impl SidecarFile {
+    /// Every number of `[worm]`, `[ankle]` and `[cup]` within its physical bound
+    /// ([`limits`]). Err names the file and the key.
+    pub fn check(&self, sp: &Path) -> crate::error::Result<()> {
+        let (w, a, c) = (&self.worm, &self.ankle, &self.cup);
+        let table: [(&str, f64, Bound); 22] = [
+            ("worm.speed_limit", w.speed_limit, limits::RATE),
+            ("worm.drive_torque", w.drive_torque, limits::TORQUE),
+            ("worm.hold_torque", w.hold_torque, limits::TORQUE),
+            ("worm.stiffness", w.stiffness, limits::STIFFNESS),
+            ("worm.damping", w.damping, limits::DAMPING),
+            ("worm.armature", w.armature, limits::ARMATURE),
+            (
+                "worm.stall_error_deg",
+                w.stall_error_deg,
+                limits::THRESHOLD_DEG,
+            ),
+            ("ankle.stiffness", a.stiffness, limits::STIFFNESS),
+            ("ankle.damping", a.damping, limits::DAMPING),
+            (
+                "ankle.brake_stiffness",
+                a.brake_stiffness,
+                limits::STIFFNESS,
+            ),
+            ("ankle.brake_damping", a.brake_damping, limits::DAMPING),
+            ("ankle.brake_torque", a.brake_torque, limits::TORQUE),
+            (
+                "cup.attach_distance",
+                c.attach_distance,
+                limits::ATTACH_DISTANCE,
+            ),
+            (
+                "cup.attach_max_tilt_deg",
+                c.attach_max_tilt_deg,
+                limits::THRESHOLD_DEG,
+            ),
+            ("cup.attach_max_speed", c.attach_max_speed, limits::SPEED),
+            ("cup.attach_max_spin", c.attach_max_spin, limits::RATE),
+            ("cup.vacuum_delay", c.vacuum_delay, limits::TIME),
+            ("cup.pull_off", c.pull_off, limits::FORCE),
+            ("cup.shear", c.shear, limits::FORCE),
+            ("cup.peel", c.peel, limits::TORQUE),
+            ("cup.load_window", c.load_window, limits::TIME),
+            ("cup.friction", c.friction, limits::FRICTION),
+        ];
+        for (key, v, bound) in table {
+            limits::check(sp, key, v, bound)?;
+        }
+        Ok(())
+    }
 }

@@ -8,6 +8,16 @@ pub(super) fn links<'r>(
     up: &Path,
     robot: &'r urdf_rs::Robot,
 ) -> Result<(Vec<Link>, HashMap<&'r str, LinkId>)> {
+    if robot.links.len() > MAX_LINKS {
+        return Err(BadInput::new(
+            up,
+            "<robot>",
+            format!("{} links, at most {MAX_LINKS} allowed", robot.links.len()),
+        )
+        .into());
+    }
+    let size = |key: &str, v: f64| limits::check(up, key, v, limits::SHAPE_SIZE);
+    let mut shapes = 0usize;
     let mut index: HashMap<&str, LinkId> = HashMap::new();
     let mut links = Vec::with_capacity(robot.links.len());
     for (i, l) in robot.links.iter().enumerate() {
@@ -19,42 +29,37 @@ pub(super) fn links<'r>(
             return Err(BadInput::new(up, loc, "is defined twice").into());
         }
         let m = l.inertial.mass.value;
-        if !m.is_finite() || m <= 0.0 {
-            return Err(BadInput::new(
-                up,
-                format!("{loc} <inertial><mass>"),
-                format!("must be finite and > 0, got {m}"),
-            )
-            .into());
-        }
+        limits::check(up, &format!("{loc} <inertial><mass>"), m, limits::LINK_MASS)?;
         let it = &l.inertial.inertia;
         let local = Matrix3::new(
             it.ixx, it.ixy, it.ixz, it.ixy, it.iyy, it.iyz, it.ixz, it.iyz, it.izz,
         );
-        if local.iter().any(|v| !v.is_finite()) || it.ixx <= 0.0 || it.iyy <= 0.0 || it.izz <= 0.0 {
-            return Err(BadInput::new(
+        for (k, v) in [("ixx", it.ixx), ("iyy", it.iyy), ("izz", it.izz)] {
+            limits::check(
                 up,
-                format!("{loc} <inertial><inertia>"),
-                "diagonal must be finite and > 0",
-            )
-            .into());
+                &format!("{loc} <inertial><inertia {k}>"),
+                v,
+                limits::INERTIA,
+            )?;
+        }
+        // An off-diagonal entry is bounded by the diagonal for a physical inertia (the
+        // positive-definite check below); here only as large as a diagonal entry may be.
+        for (k, v) in [("ixy", it.ixy), ("ixz", it.ixz), ("iyz", it.iyz)] {
+            let hi = limits::INERTIA.hi;
+            limits::check(
+                up,
+                &format!("{loc} <inertial><inertia {k}>"),
+                v,
+                limits::Bound { lo: -hi, hi },
+            )?;
         }
         let io = pose_of(&l.inertial.origin);
-        if l.inertial
-            .origin
-            .xyz
-            .0
-            .iter()
-            .chain(l.inertial.origin.rpy.0.iter())
-            .any(|v| !v.is_finite())
-        {
-            return Err(BadInput::new(
-                up,
-                format!("{loc} <inertial><origin>"),
-                "xyz and rpy must be finite",
-            )
-            .into());
-        }
+        limits::origin(
+            up,
+            &format!("{loc} <inertial><origin>"),
+            &l.inertial.origin.xyz.0,
+            &l.inertial.origin.rpy.0,
+        )?;
         let r = io.rotation.to_rotation_matrix();
         let inertia = r.matrix() * local * r.matrix().transpose();
         if inertia.symmetric_eigenvalues().iter().any(|&e| e <= 0.0) {
@@ -65,37 +70,56 @@ pub(super) fn links<'r>(
             )
             .into());
         }
+        if l.collision.len() > MAX_SHAPES_PER_LINK {
+            return Err(BadInput::new(
+                up,
+                format!("{loc} <collision>"),
+                format!(
+                    "{} collision shapes, at most {MAX_SHAPES_PER_LINK} per link allowed",
+                    l.collision.len()
+                ),
+            )
+            .into());
+        }
+        shapes += l.collision.len();
+        if shapes > MAX_SHAPES {
+            return Err(BadInput::new(
+                up,
+                format!("{loc} <collision>"),
+                format!("the links up to this one have {shapes} collision shapes, at most {MAX_SHAPES} in all allowed"),
+            )
+            .into());
+        }
         let mut collision = Vec::new();
         for (ci, c) in l.collision.iter().enumerate() {
             let cloc = format!("{loc} <collision> #{ci}");
             let kind = match &c.geometry {
                 urdf_rs::Geometry::Box { size } => {
                     let s = Vector3::from(size.0);
-                    if s.iter().any(|v| !v.is_finite() || *v <= 0.0) {
-                        return Err(
-                            BadInput::new(up, cloc, "box size must be finite and > 0").into()
-                        );
+                    for (k, v) in s.iter().enumerate() {
+                        let key = format!("{cloc} box size[{k}]");
+                        limits::check(up, &key, *v, limits::SHAPE_SIZE)?;
                     }
                     ShapeKind::Box { half: s / 2.0 }
                 }
                 urdf_rs::Geometry::Cylinder { radius, length } => {
-                    finite_pos(up, &format!("{cloc} cylinder radius"), *radius)?;
-                    finite_pos(up, &format!("{cloc} cylinder length"), *length)?;
+                    size(&format!("{cloc} cylinder radius"), *radius)?;
+                    size(&format!("{cloc} cylinder length"), *length)?;
                     ShapeKind::Cylinder {
                         radius: *radius,
                         length: *length,
                     }
                 }
                 urdf_rs::Geometry::Capsule { radius, length } => {
-                    finite_pos(up, &format!("{cloc} capsule radius"), *radius)?;
-                    finite_pos(up, &format!("{cloc} capsule length"), *length)?;
+                    size(&format!("{cloc} capsule radius"), *radius)?;
+                    size(&format!("{cloc} capsule length"), *length)?;
                     ShapeKind::Capsule {
                         radius: *radius,
                         length: *length,
                     }
                 }
                 urdf_rs::Geometry::Sphere { radius } => {
-                    finite_pos(up, &format!("{cloc} sphere radius"), *radius)?;
+                    size(&format!("{cloc} sphere radius"), *radius)?;
                     ShapeKind::Sphere { radius: *radius }
                 }
                 urdf_rs::Geometry::Mesh { .. } => return Err(BadInput::new(
@@ -105,19 +129,19 @@ pub(super) fn links<'r>(
                 )
                 .into()),
             };
+            limits::origin(
+                up,
+                &format!("{cloc} <origin>"),
+                &c.origin.xyz.0,
+                &c.origin.rpy.0,
+            )?;
             let origin = pose_of(&c.origin);
-            if c.origin
-                .xyz
-                .0
+            if origin
+                .translation
+                .vector
                 .iter()
-                .chain(c.origin.rpy.0.iter())
+                .chain(origin.rotation.coords.iter())
                 .any(|v| !v.is_finite())
-                || origin
-                    .translation
-                    .vector
-                    .iter()
-                    .chain(origin.rotation.coords.iter())
-                    .any(|v| !v.is_finite())
             {
                 return Err(BadInput::new(up, cloc, "origin is not finite").into());
             }
@@ -193,14 +217,18 @@ pub(super) fn joints(
             return Err(BadInput::new(up, loc, "parent and child are the same link").into());
         }
         let lim = &j.limit;
-        if !lim.lower.is_finite() || !lim.upper.is_finite() {
-            return Err(BadInput::new(
-                up,
-                format!("{loc} <limit>"),
-                "lower and upper must be finite",
-            )
-            .into());
-        }
+        limits::check(
+            up,
+            &format!("{loc} <limit lower>"),
+            lim.lower,
+            limits::JOINT_LIMIT,
+        )?;
+        limits::check(
+            up,
+            &format!("{loc} <limit upper>"),
+            lim.upper,
+            limits::JOINT_LIMIT,
+        )?;
         if lim.lower >= lim.upper {
             return Err(BadInput::new(
                 up,
@@ -209,9 +237,27 @@ pub(super) fn joints(
             )
             .into());
         }
-        finite_pos(up, &format!("{loc} <limit effort>"), lim.effort)?;
-        finite_pos(up, &format!("{loc} <limit velocity>"), lim.velocity)?;
+        limits::check(
+            up,
+            &format!("{loc} <limit effort>"),
+            lim.effort,
+            limits::TORQUE,
+        )?;
+        limits::check(
+            up,
+            &format!("{loc} <limit velocity>"),
+            lim.velocity,
+            limits::RATE,
+        )?;
+        // Scaled by its largest entry before it is normalised: the norm of (1e300, 1e300,
+        // 0) overflows, and the unit axis it gives would be zero.
         let a = Vector3::from(j.axis.xyz.0);
+        let largest = a.amax();
+        let a = if largest.is_finite() && largest > 0.0 {
+            a / largest
+        } else {
+            a
+        };
         if a.iter().any(|v| !v.is_finite()) || a.norm() < 1e-9 {
             return Err(BadInput::new(
                 up,
@@ -220,19 +266,19 @@ pub(super) fn joints(
             )
             .into());
         }
+        limits::origin(
+            up,
+            &format!("{loc} <origin>"),
+            &j.origin.xyz.0,
+            &j.origin.rpy.0,
+        )?;
         let origin = pose_of(&j.origin);
-        if j.origin
-            .xyz
-            .0
+        if origin
+            .translation
+            .vector
             .iter()
-            .chain(j.origin.rpy.0.iter())
+            .chain(origin.rotation.coords.iter())
             .any(|v| !v.is_finite())
-            || origin
-                .translation
-                .vector
-                .iter()
-                .chain(origin.rotation.coords.iter())
-                .any(|v| !v.is_finite())
         {
             return Err(BadInput::new(up, format!("{loc} <origin>"), "is not finite").into());
         }

@@ -16,11 +16,17 @@ impl ParamValue for f64 {
         *self
     }
     fn within(&self, lo: f64, hi: f64) -> Result<(), String> {
+        use crate::error::num::short;
         if !self.is_finite() {
             return Err(format!("must be a finite number, got {self}"));
         }
         if *self < lo || *self > hi {
-            return Err(format!("must be in [{lo}, {hi}], got {self}"));
+            return Err(format!(
+                "must be in [{}, {}], got {}",
+                short(lo),
+                short(hi),
+                short(*self)
+            ));
         }
         Ok(())
     }
@@ -56,9 +62,12 @@ impl ParamValue for bool {
 pub const ABOVE_ZERO: f64 = 1e-9;
 
 /// Declares a planner's parameter struct: every field with its doc, type, default and
-/// range (`name: type = default, from low, to high;`). It makes the struct (strict serde, every
-/// field optional), `Default`, `check()` (every value in its range) and `declared()` (the
-/// [`Param`] list).
+/// range (`name: type = default, from low, to high;`), then, in an optional
+/// `order { small <= large; }` block, every pair of fields that bound one another (a
+/// minimum and its maximum). It makes the struct (strict serde, every field optional),
+/// `Default`, `check()` (every value in its range, every pair in order: a minimum above
+/// its maximum is bad input, not a panic in `clamp`) and `declared()` (the [`Param`]
+/// list).
 macro_rules! declare_params {
     (
         $(#[$meta:meta])*
@@ -68,6 +77,7 @@ macro_rules! declare_params {
                 $field:ident : $ty:ty = $default:expr, from $lo:expr, to $hi:expr;
             )*
         }
+        $( order { $( $small:ident $op:tt $large:ident; )* } )?
     ) => {
         $(#[$meta])*
         #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
@@ -102,6 +112,22 @@ macro_rules! declare_params {
                     $crate::plan::param::ParamValue::within(&self.$field, $lo as f64, $hi as f64)
                         .map_err(|m| (stringify!($field), m))?;
                 )*
+                $($(
+                    // Values are finite here (checked above), so `!(a op b)` is the
+                    // pair out of order.
+                    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+                    let out_of_order = !(self.$small $op self.$large);
+                    if out_of_order {
+                        return Err((
+                            stringify!($small),
+                            format!(
+                                concat!("{} must be ", stringify!($op), " ", stringify!($large), " ({})"),
+                                $crate::plan::param::ParamValue::as_f64(&self.$small),
+                                $crate::plan::param::ParamValue::as_f64(&self.$large),
+                            ),
+                        ));
+                    }
+                )*)?
                 Ok(())
             }
         }

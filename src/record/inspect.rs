@@ -43,13 +43,52 @@ pub struct InspectReport {
 }
 
 /// Sorts a reader error into the report: the end of the file cut a record short
-/// (`truncated`, as when a run is killed), or a record is damaged.
-fn stop(e: mcap::McapError, truncated: &mut Option<String>, damaged: &mut Option<String>) {
-    let slot = match e {
-        mcap::McapError::UnexpectedEof => truncated,
-        _ => damaged,
-    };
-    slot.get_or_insert(e.to_string());
+/// (`truncated`, as when a run is killed), or a record is damaged. `in_cut`: the error
+/// arose inside the file's last record, which runs past the end of the file (see
+/// [`cut_record`]): that is the chunk the writer was writing when it stopped, so the file
+/// is unfinished, not damaged, whatever the reader makes of the chunk's partial data.
+fn stop(
+    e: mcap::McapError,
+    in_cut: bool,
+    truncated: &mut Option<String>,
+    damaged: &mut Option<String>,
+) {
+    match e {
+        mcap::McapError::UnexpectedEof => {
+            truncated.get_or_insert(e.to_string());
+        }
+        _ if in_cut => {
+            truncated.get_or_insert(
+                "the file ends inside a record the writer had not finished (the run was stopped while writing it); every record before it is whole"
+                    .to_string(),
+            );
+        }
+        _ => {
+            damaged.get_or_insert(e.to_string());
+        }
+    }
+}
+
+/// The offset of the top-level record that runs past the end of `bytes`, if one does (a
+/// killed run's last chunk: its length is written once it is done, u64::MAX until then).
+/// Walks the records' opcode and length fields only.
+pub fn cut_record(bytes: &[u8]) -> Option<usize> {
+    let mut off = mcap::MAGIC.len();
+    while off < bytes.len() {
+        let Some(len) = bytes.get(off + 1..off + 9) else {
+            return Some(off);
+        };
+        let len = u64::from_le_bytes(len.try_into().ok()?);
+        match (off as u64 + 9).checked_add(len) {
+            Some(end) if end <= bytes.len() as u64 => off = end as usize,
+            _ => return Some(off),
+        }
+        // The footer's closing magic is not a record: a finished file ends here.
+        if bytes.len() - off == mcap::MAGIC.len() && bytes[off..].starts_with(mcap::MAGIC) {
+            return None;
+        }
+    }
+    None
 }
 
 /// Largest log `inspect` reads (bytes): the whole file is held in memory.
@@ -61,10 +100,56 @@ pub const MAX_LOG_BYTES: u64 = 1 << 30;
 pub const MAX_RECORD_BYTES: usize = 64 << 20;
 
 /// Reads `path` as a trilimb MCAP log. Err: the file cannot be read, is not a regular
-/// file, is larger than [`MAX_LOG_BYTES`] or is not an MCAP file.
+/// file, is larger than [`MAX_LOG_BYTES`] or is not an MCAP file (checked on its first
+/// bytes, before the rest is read).
 pub fn inspect(path: &Path) -> Result<InspectReport, String> {
+    check_head(path)?;
     let bytes = crate::error::read_bytes(path, MAX_LOG_BYTES).map_err(|e| e.to_string())?;
     inspect_bytes(&path.display().to_string(), &bytes)
+}
+
+/// Whether `bytes` (the first bytes of a file of `file_len` bytes) start as an MCAP log
+/// does: the magic, then a Header record (opcode 0x01) no longer than the file. Err says
+/// what is wrong, for a message about `file`.
+pub fn head_ok(file: &str, bytes: &[u8], file_len: u64) -> Result<(), String> {
+    let m = mcap::MAGIC.len();
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(format!(
+            "{file}: not an MCAP file (no MCAP magic at the start)"
+        ));
+    }
+    let (Some(&op), Some(len)) = (bytes.get(m), bytes.get(m + 1..m + 9)) else {
+        return Err(format!(
+            "{file}: not an MCAP file (it ends after the magic)"
+        ));
+    };
+    let len = u64::from_le_bytes(len.try_into().unwrap_or([0xff; 8]));
+    if op != 0x01 || len > file_len {
+        return Err(format!(
+            "{file}: not an MCAP file (the magic is not followed by a header record)"
+        ));
+    }
+    Ok(())
+}
+
+/// [`head_ok`] on the first bytes of `path`, read without reading the rest (a 1 GiB file of
+/// the magic and zeros is refused at once). A folder, device or FIFO is refused by
+/// [`crate::error::read_bytes`]'s checks first.
+pub fn check_head(path: &Path) -> Result<(), String> {
+    use std::io::Read;
+    let name = path.display().to_string();
+    let meta = std::fs::metadata(path).map_err(|e| format!("{name}: {e}"))?;
+    if !meta.is_file() {
+        // read_bytes says what it is.
+        return crate::error::read_bytes(path, 0)
+            .map(|_| ())
+            .map_err(|e| e.to_string());
+    }
+    let mut head = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(17).read_to_end(&mut head))
+        .map_err(|e| format!("{name}: {e}"))?;
+    head_ok(&name, &head, meta.len())
 }
 
 /// s of a log time in ns (a division, so that 29.88 s prints as 29.88).
@@ -74,11 +159,7 @@ fn seconds(ns: u64) -> f64 {
 
 /// [`inspect`] on the bytes of a file named `file`.
 pub fn inspect_bytes(file: &str, bytes: &[u8]) -> Result<InspectReport, String> {
-    if !bytes.starts_with(mcap::MAGIC) {
-        return Err(format!(
-            "{file}: not an MCAP file (no MCAP magic at the start)"
-        ));
-    }
+    head_ok(file, bytes, bytes.len() as u64)?;
     let mut profile = String::new();
     let mut library = String::new();
     let mut metadata = BTreeMap::new();
@@ -86,6 +167,7 @@ pub fn inspect_bytes(file: &str, bytes: &[u8]) -> Result<InspectReport, String> 
     let mut chunks = 0u64;
     let mut truncated = None;
     let mut damaged = None;
+    let cut = cut_record(bytes);
     // Top-level records, chunks not opened (the mcap reader bounds every length by the
     // file's size here).
     for rec in mcap::read::LinearReader::new(bytes)
@@ -105,7 +187,11 @@ pub fn inspect_bytes(file: &str, bytes: &[u8]) -> Result<InspectReport, String> 
             Ok(mcap::records::Record::Chunk { .. }) => chunks += 1,
             Ok(_) => {}
             Err(e) => {
-                stop(e, &mut truncated, &mut damaged);
+                // This pass reads whole records (it knows no offsets): a length past the
+                // end of the file is the cut record.
+                let in_cut = cut.is_some()
+                    && matches!(e, mcap::McapError::RecordTooLarge { len, .. } if len > bytes.len() as u64);
+                stop(e, in_cut, &mut truncated, &mut damaged);
                 break;
             }
         }
@@ -187,13 +273,15 @@ pub fn inspect_bytes(file: &str, bytes: &[u8]) -> Result<InspectReport, String> 
                     }
                     Ok(_) => {}
                     Err(e) => {
-                        stop(e, &mut truncated, &mut damaged);
+                        let in_cut = cut.is_some_and(|c| bytes.len() - rest.len() > c);
+                        stop(e, in_cut, &mut truncated, &mut damaged);
                         break;
                     }
                 }
             }
             Err(e) => {
-                stop(e, &mut truncated, &mut damaged);
+                let in_cut = cut.is_some_and(|c| bytes.len() - rest.len() > c);
+                stop(e, in_cut, &mut truncated, &mut damaged);
                 break;
             }
         }

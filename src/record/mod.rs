@@ -96,7 +96,45 @@ impl Channels {
 
 /// The MCAP file of a run.
 struct LogFile {
-    writer: McapWriterHandle<BufWriter<File>>,
+    writer: McapWriterHandle<BufWriter<WatchedFile>>,
+    /// The first write error of the file, shared with it.
+    error: Arc<std::sync::Mutex<Option<String>>>,
+}
+
+/// The log's file as the MCAP writer sees it: the first write error is kept where the
+/// recorder reads it at every control tick ([`Recorder::check_write`]), since the SDK's
+/// writer reports a failed chunk write only in its own log and goes on.
+struct WatchedFile {
+    file: File,
+    error: Arc<std::sync::Mutex<Option<String>>>,
+}
+
+impl WatchedFile {
+    fn keep<T>(&self, r: std::io::Result<T>) -> std::io::Result<T> {
+        if let Err(e) = &r {
+            let mut slot = self.error.lock().unwrap_or_else(|p| p.into_inner());
+            slot.get_or_insert_with(|| e.to_string());
+        }
+        r
+    }
+}
+
+impl std::io::Write for WatchedFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let r = self.file.write(buf);
+        self.keep(r)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        let r = self.file.flush();
+        self.keep(r)
+    }
+}
+
+impl std::io::Seek for WatchedFile {
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        let r = self.file.seek(pos);
+        self.keep(r)
+    }
 }
 
 /// Records one run: to an MCAP file, to a live view, or both.
@@ -138,7 +176,11 @@ impl Recorder {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| err(e.to_string()))?;
         }
-        let file = File::create(path).map_err(|e| err(e.to_string()))?;
+        let error = Arc::new(std::sync::Mutex::new(None));
+        let file = WatchedFile {
+            file: File::create(path).map_err(|e| err(e.to_string()))?,
+            error: error.clone(),
+        };
         let ctx = Context::new();
         let options = McapWriteOptions::new()
             .compression(Some(foxglove::McapCompression::Zstd))
@@ -149,7 +191,7 @@ impl Recorder {
             .create(BufWriter::new(file))
             .map_err(|e| err(e.to_string()))?;
         let mut r = Recorder::on(ctx, command_line);
-        r.file = Some(LogFile { writer });
+        r.file = Some(LogFile { writer, error });
         r.path = Some(path.to_path_buf());
         Ok(r)
     }
@@ -210,6 +252,18 @@ impl Recorder {
         self.error.as_deref()
     }
 
+    /// Takes up a write error the file met since the last call (the caller stops the run
+    /// on [`Recorder::error`]).
+    pub fn check_write(&mut self) {
+        let e = self
+            .file
+            .as_ref()
+            .and_then(|f| f.error.lock().unwrap_or_else(|p| p.into_inner()).clone());
+        if let Some(e) = e {
+            self.fail(e);
+        }
+    }
+
     fn fail(&mut self, e: impl std::fmt::Display) {
         if self.error.is_none() {
             self.error = Some(e.to_string());
@@ -222,17 +276,21 @@ impl Recorder {
         if let Some(l) = self.live.take() {
             l.stop();
         }
+        self.check_write();
         if let Some(f) = self.file.take() {
             match f.writer.close() {
                 Ok(w) => match w.into_inner() {
-                    Ok(file) => {
-                        if let Err(e) = file.sync_all() {
+                    Ok(watched) => {
+                        if let Err(e) = watched.file.sync_all() {
                             self.fail(e);
                         }
                     }
                     Err(e) => self.fail(e.error()),
                 },
                 Err(e) => self.fail(e),
+            }
+            if let Some(e) = f.error.lock().unwrap_or_else(|p| p.into_inner()).clone() {
+                self.fail(e);
             }
         }
         match &self.error {

@@ -23,7 +23,22 @@ pub enum ReportError {
 /// files written. Err: the input cannot be read or holds nothing to draw.
 pub fn report(input: &Path, out: &Path) -> Result<Vec<PathBuf>, ReportError> {
     use ReportError::BadInput;
-    let bytes = std::fs::read(input).map_err(|e| BadInput(format!("{}: {e}", input.display())))?;
+    // A regular file of at most 1 GiB (a FIFO would block, /dev/zero never end), and a log
+    // that starts as one: refused before it is read.
+    let regular = std::fs::metadata(input).is_ok_and(|m| m.is_file());
+    let starts_as_log = regular
+        && std::fs::File::open(input)
+            .and_then(|f| {
+                use std::io::Read;
+                let mut head = Vec::new();
+                f.take(8).read_to_end(&mut head).map(|_| head)
+            })
+            .is_ok_and(|h| h.starts_with(mcap::MAGIC));
+    if starts_as_log {
+        crate::record::inspect::check_head(input).map_err(BadInput)?;
+    }
+    let bytes = crate::error::read_bytes(input, crate::record::inspect::MAX_LOG_BYTES)
+        .map_err(|e| BadInput(e.to_string()))?;
     let figures = if bytes.starts_with(mcap::MAGIC) {
         let name = scenario_name(&bytes).unwrap_or_else(|| {
             input

@@ -11,8 +11,10 @@ pub use criteria::{Check, Criteria, CupAt, CupOn, CupReach, CupStrikes};
 pub use obstacle::{ObstacleShape, ObstacleSpec, Waypoint};
 pub mod fixed;
 mod randomize;
+pub use randomize::{Drawn, RandomizeSpec};
 mod steps;
 mod validate;
+mod validate_criteria;
 mod validate_items;
 pub use validate::Validator;
 
@@ -118,68 +120,6 @@ struct ScenarioFile {
     criteria: Option<Criteria>,
     #[serde(default)]
     randomize: Option<RandomizeSpec>,
-}
-
-/// Domain randomisation (`[randomize]`): each run draws, with its seed, one value per
-/// item from these uniform ranges ([low, high]), so a sweep's runs differ and any run is
-/// reproduced by `trilimb run SCENARIO --seed S`. Applied by [`Scenario::for_seed`] and
-/// [`Scenario::model_for_seed`].
-#[derive(Debug, Clone, Default, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct RandomizeSpec {
-    /// Every obstacle's shape is drawn from this list (a sphere's radius r becomes a
-    /// 2r cube or an r-radius capsule of length 2r, and back).
-    pub obstacle_shape: Option<Vec<ObstacleShape>>,
-    /// Factor on every obstacle's size (radius, size, length).
-    #[serde(default, deserialize_with = "fixed::option")]
-    pub obstacle_scale: Option<[f64; 2]>,
-    /// s added to every obstacle's spawn (and despawn).
-    #[serde(default, deserialize_with = "fixed::option")]
-    pub spawn_delay: Option<[f64; 2]>,
-    /// m added to each coordinate of every obstacle's spawn position (drawn per axis).
-    #[serde(default, deserialize_with = "fixed::option")]
-    pub position_offset: Option<[f64; 2]>,
-    /// m/s: each velocity component of a static obstacle, which then moves in a straight
-    /// line from its spawn until the end of the run.
-    #[serde(default, deserialize_with = "fixed::option")]
-    pub velocity: Option<[f64; 2]>,
-    /// s
-    #[serde(default, deserialize_with = "fixed::option")]
-    pub perception_latency: Option<[f64; 2]>,
-    /// Factor on the cups' pull-off, shear and peel limits.
-    #[serde(default, deserialize_with = "fixed::option")]
-    pub cup_limit_scale: Option<[f64; 2]>,
-    /// Factor on the worm joints' drive torque.
-    #[serde(default, deserialize_with = "fixed::option")]
-    pub drive_torque_scale: Option<[f64; 2]>,
-    /// Friction coefficient of the floor, the wall and every obstacle.
-    #[serde(default, deserialize_with = "fixed::option")]
-    pub friction: Option<[f64; 2]>,
-    /// Probability (0 to 1) that a run's static obstacles move at the drawn `velocity`
-    /// (absent: they always do when `velocity` is given). Lets one sweep mix still and
-    /// moving obstacles.
-    pub moving: Option<f64>,
-    /// m added to the wall's x, with every climb target on the wall and every `cup_on`
-    /// target on the wall (the wall nearer or farther from the robot).
-    #[serde(default, deserialize_with = "fixed::option")]
-    pub wall_offset: Option<[f64; 2]>,
-}
-
-/// The values one run drew from `[randomize]` (absent: not randomised).
-#[derive(Debug, Clone, Default, serde::Serialize, PartialEq)]
-pub struct Drawn {
-    pub obstacle_shape: Vec<String>,
-    pub obstacle_scale: Option<f64>,
-    pub spawn_delay: Option<f64>,
-    pub position_offset: Option<[f64; 3]>,
-    pub velocity: Option<[f64; 3]>,
-    pub perception_latency: Option<f64>,
-    pub cup_limit_scale: Option<f64>,
-    pub drive_torque_scale: Option<f64>,
-    pub friction: Option<f64>,
-    /// Whether the obstacles moved (only with `[randomize] moving`).
-    pub moving: Option<bool>,
-    pub wall_offset: Option<f64>,
 }
 
 /// Surfaces and gravity.
@@ -504,22 +444,11 @@ impl Scenario {
     pub fn load(path: &Path) -> Result<Scenario> {
         let text = read_text(path, MAX_SCENARIO_BYTES)?;
         let sc = Scenario::parse(path, text)?;
-        if !sc.model_path.is_file() {
-            let v = Validator::new(path, &sc.text);
-            return Err(v.bad(
-                "robot.model",
-                format!("model file {} does not exist", sc.model_path.display()),
-            ));
-        }
+        let v = Validator::new(path, &sc.text);
+        input_file(&v, "robot.model", "model file", &sc.model_path)?;
         if let Some(c) = &sc.task.compliance {
             let rules = path.parent().unwrap_or(Path::new(".")).join(&c.rules);
-            if !rules.is_file() {
-                let v = Validator::new(path, &sc.text);
-                return Err(v.bad(
-                    "task.compliance.rules",
-                    format!("rule file {} does not exist", rules.display()),
-                ));
-            }
+            input_file(&v, "task.compliance.rules", "rule file", &rules)?;
         }
         Ok(sc)
     }
@@ -570,6 +499,48 @@ impl Scenario {
                 ));
             }
         }
+        // The start stance: every worm joint inside its limits (a stance past them
+        // starts the physics in a violated limit, which blows up or is infeasible).
+        for limb in &model.limbs {
+            // `stance_hip_yaw_deg` lists limbs a, b, c.
+            let Some(li) = ["a", "b", "c"].iter().position(|n| *n == limb.name) else {
+                continue;
+            };
+            let stance = [
+                (
+                    format!("robot.stance_hip_yaw_deg[{li}]"),
+                    self.robot.stance_hip_yaw_deg[li],
+                    limb.worm[0],
+                ),
+                (
+                    "robot.stance_hip_pitch_deg".to_string(),
+                    self.robot.stance_hip_pitch_deg,
+                    limb.worm[1],
+                ),
+                (
+                    "robot.stance_knee_deg".to_string(),
+                    self.robot.stance_knee_deg,
+                    limb.worm[2],
+                ),
+            ];
+            for (key, deg, j) in stance {
+                let jt = &model.joints[j];
+                let (lo, hi) = (jt.lower.to_degrees(), jt.upper.to_degrees());
+                if !(lo..=hi).contains(&deg) {
+                    return Err(v.bad(
+                        &key,
+                        format!(
+                            "{} deg is outside joint '{}''s limits [{:.1}, {:.1}] deg ({})",
+                            validate::num(deg),
+                            jt.name,
+                            lo,
+                            hi,
+                            model.urdf_path.display()
+                        ),
+                    ));
+                }
+            }
+        }
         for l in ["a", "b", "c"] {
             if model.limb_id(l).is_none() {
                 return Err(v.bad(
@@ -591,6 +562,18 @@ impl Scenario {
             .clone()
             .unwrap_or_else(|| vec!["a".into(), "b".into(), "c".into()])
     }
+}
+
+/// A file a scenario names (`key`): it must exist and be a regular file (not a folder, a
+/// device or a FIFO, which would block or be read without end).
+fn input_file(v: &Validator, key: &str, what: &str, file: &Path) -> Result<()> {
+    let problem = match std::fs::metadata(file) {
+        Err(_) => "does not exist",
+        Ok(m) if m.is_dir() => "is a folder, not a file",
+        Ok(m) if !m.is_file() => "is not a regular file (a device or FIFO)",
+        Ok(_) => return Ok(()),
+    };
+    Err(v.bad(key, format!("{what} {} {problem}", file.display())))
 }
 
 pub use crate::error::{line_of, toml_error};

@@ -3,6 +3,70 @@
 
 use super::*;
 
+/// Domain randomisation (`[randomize]`): each run draws, with its seed, one value per
+/// item from these uniform ranges ([low, high]), so a sweep's runs differ and any run is
+/// reproduced by `trilimb run SCENARIO --seed S`. Applied by [`Scenario::for_seed`] and
+/// [`Scenario::model_for_seed`].
+#[derive(Debug, Clone, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RandomizeSpec {
+    /// Every obstacle's shape is drawn from this list (a sphere's radius r becomes a
+    /// 2r cube or an r-radius capsule of length 2r, and back).
+    pub obstacle_shape: Option<Vec<ObstacleShape>>,
+    /// Factor on every obstacle's size (radius, size, length).
+    #[serde(default, deserialize_with = "fixed::option")]
+    pub obstacle_scale: Option<[f64; 2]>,
+    /// s added to every obstacle's spawn (and despawn).
+    #[serde(default, deserialize_with = "fixed::option")]
+    pub spawn_delay: Option<[f64; 2]>,
+    /// m added to each coordinate of every obstacle's spawn position (drawn per axis).
+    #[serde(default, deserialize_with = "fixed::option")]
+    pub position_offset: Option<[f64; 2]>,
+    /// m/s: each velocity component (drawn per axis, the same for every obstacle). A
+    /// static obstacle then moves in a straight line from its spawn until the end of the
+    /// run; a dynamic one (with `mass`) starts with its own `velocity` plus the draw; one
+    /// with a `path` keeps its path.
+    #[serde(default, deserialize_with = "fixed::option")]
+    pub velocity: Option<[f64; 2]>,
+    /// s
+    #[serde(default, deserialize_with = "fixed::option")]
+    pub perception_latency: Option<[f64; 2]>,
+    /// Factor on the cups' pull-off, shear and peel limits.
+    #[serde(default, deserialize_with = "fixed::option")]
+    pub cup_limit_scale: Option<[f64; 2]>,
+    /// Factor on the worm joints' drive torque.
+    #[serde(default, deserialize_with = "fixed::option")]
+    pub drive_torque_scale: Option<[f64; 2]>,
+    /// Friction coefficient of the floor, the wall and every obstacle.
+    #[serde(default, deserialize_with = "fixed::option")]
+    pub friction: Option<[f64; 2]>,
+    /// Probability (0 to 1) that a run's static obstacles move at the drawn `velocity`
+    /// (absent: they always do when `velocity` is given). Lets one sweep mix still and
+    /// moving obstacles.
+    pub moving: Option<f64>,
+    /// m added to the wall's x, with every climb target on the wall and every `cup_on`
+    /// target on the wall (the wall nearer or farther from the robot).
+    #[serde(default, deserialize_with = "fixed::option")]
+    pub wall_offset: Option<[f64; 2]>,
+}
+
+/// The values one run drew from `[randomize]` (absent: not randomised).
+#[derive(Debug, Clone, Default, serde::Serialize, PartialEq)]
+pub struct Drawn {
+    pub obstacle_shape: Vec<String>,
+    pub obstacle_scale: Option<f64>,
+    pub spawn_delay: Option<f64>,
+    pub position_offset: Option<[f64; 3]>,
+    pub velocity: Option<[f64; 3]>,
+    pub perception_latency: Option<f64>,
+    pub cup_limit_scale: Option<f64>,
+    pub drive_torque_scale: Option<f64>,
+    pub friction: Option<f64>,
+    /// Whether the obstacles moved (only with `[randomize] moving`).
+    pub moving: Option<bool>,
+    pub wall_offset: Option<f64>,
+}
+
 impl Scenario {
     /// The scenario as run with `seed`: every obstacle's `spawn_jitter` drawn, then every
     /// `[randomize]` item (a ChaCha8 stream of the seed, in a fixed order), so a scenario
@@ -163,7 +227,12 @@ impl Scenario {
                     shift(&mut w.xyz);
                 }
             }
-            if let (Some(v), true) = (d.velocity, o.path.is_empty()) {
+            if let (Some(v), Some(_)) = (d.velocity, o.mass) {
+                // A dynamic obstacle moves by physics: the draw is added to the velocity
+                // it starts with (its own `velocity`, zero without one).
+                let v0 = o.velocity.unwrap_or([0.0; 3]);
+                o.velocity = Some([v0[0] + v[0], v0[1] + v[1], v0[2] + v[2]]);
+            } else if let (Some(v), true) = (d.velocity, o.path.is_empty()) {
                 let t = (sc.duration - o.spawn).max(1e-3);
                 o.path = vec![
                     Waypoint { t: 0.0, xyz: o.xyz },

@@ -2,14 +2,7 @@
 
 use super::*;
 
-/// A number as an error message shows it: 1e308 as `1e308`, not as 309 digits.
-pub(super) fn num(v: f64) -> String {
-    if v.is_finite() && v != 0.0 && (v.abs() >= 1e6 || v.abs() < 1e-4) {
-        format!("{v:e}")
-    } else {
-        format!("{v}")
-    }
-}
+pub(super) use crate::error::num::short as num;
 
 /// Checks of a scenario's values, each error naming the file, the key and its line.
 pub struct Validator<'a> {
@@ -36,7 +29,7 @@ impl Validator<'_> {
 
     pub fn finite(&self, key: &str, v: f64) -> Result<()> {
         if !v.is_finite() {
-            return Err(self.bad(key, format!("must be a finite number, got {v}")));
+            return Err(self.bad(key, format!("must be a finite number, got {}", num(v))));
         }
         Ok(())
     }
@@ -324,6 +317,7 @@ impl Validator<'_> {
                         self.finite(&format!("task.reach.target[{i}]"), *v)?;
                     }
                     self.positive("task.reach.tolerance", r.tolerance)?;
+                    self.within("task.reach.tolerance", r.tolerance, 0.0, limits::SIZE)?;
                     self.finite("task.reach.balance_margin", r.balance_margin)?;
                 }
             }
@@ -402,85 +396,8 @@ impl Validator<'_> {
             }
         }
         self.obstacles(f)?;
-        let c = f.criteria.as_ref().ok_or_else(|| {
-            self.bad(
-                "criteria",
-                "missing: a scenario without pass/fail criteria would pass trivially",
-            )
-        })?;
-        if c.count() == 0 {
-            return Err(self.bad(
-                "criteria",
-                "is empty: a scenario without pass/fail criteria would pass trivially",
-            ));
-        }
-        for (k, n) in [
-            ("cups_held", c.cups_held.as_ref().map_or(0, |l| l.len())),
-            ("cup_at", c.cup_at.as_ref().map_or(0, |l| l.len())),
-            ("cup_on", c.cup_on.as_ref().map_or(0, |l| l.len())),
-        ] {
-            self.list(&format!("criteria.{k}"), n, limits::LIST)?;
-        }
-        if let Some(v) = c.max_body_drift {
-            self.positive("criteria.max_body_drift", v)?;
-        }
-        if let Some(v) = c.cup_strikes {
-            self.positive("criteria.cup_strikes.max_speed", v.max_speed)?;
-            self.positive("criteria.cup_strikes.near", v.near)?;
-            self.within("criteria.cup_strikes.lift_off", v.lift_off, 0.0, 3600.0)?;
-        }
-        if let Some(v) = c.max_tracking_error_deg {
-            self.positive("criteria.max_tracking_error_deg", v)?;
-        }
-        if let Some(l) = &c.cups_held {
-            for (i, n) in l.iter().enumerate() {
-                self.limb(&format!("criteria.cups_held[{i}]"), n)?;
-            }
-        }
-        if let Some(l) = &c.cup_at {
-            for (i, a) in l.iter().enumerate() {
-                self.limb(&format!("criteria.cup_at[{i}].limb"), &a.limb)?;
-                self.positive(&format!("criteria.cup_at[{i}].tolerance"), a.tolerance)?;
-                for (j, v) in a.offset.iter().enumerate() {
-                    self.finite(&format!("criteria.cup_at[{i}].offset[{j}]"), *v)?;
-                }
-            }
-        }
+        self.criteria(f)?;
         self.randomize(f)?;
-        if let Some(v) = c.min_clearance {
-            self.non_negative("criteria.min_clearance", v)?;
-        }
-        if let Some(v) = c.surface_clearance {
-            self.non_negative("criteria.surface_clearance", v)?;
-        }
-        if let Some(l) = &c.cup_on {
-            for (i, a) in l.iter().enumerate() {
-                self.limb(&format!("criteria.cup_on[{i}].limb"), &a.limb)?;
-                self.positive(&format!("criteria.cup_on[{i}].tolerance"), a.tolerance)?;
-                for (j, v) in a.target.iter().enumerate() {
-                    self.finite(&format!("criteria.cup_on[{i}].target[{j}]"), *v)?;
-                }
-                if a.surface != "floor" && a.surface != "wall" {
-                    return Err(self.bad(
-                        &format!("criteria.cup_on[{i}].surface"),
-                        format!("'{}' is not floor or wall", a.surface),
-                    ));
-                }
-            }
-        }
-        if let Some(r) = &c.cup_reaches {
-            self.limb("criteria.cup_reaches.limb", &r.limb)?;
-            self.positive("criteria.cup_reaches.tolerance", r.tolerance)?;
-            for (i, v) in r.target.iter().enumerate() {
-                self.finite(&format!("criteria.cup_reaches.target[{i}]"), *v)?;
-            }
-        }
-        if c.no_cup_lost.is_some() && c.expect_cup_lost.is_some() {
-            return Err(self.bad(
-                "criteria.expect_cup_lost",
-                "contradicts criteria.no_cup_lost: no run could pass",
-            ));
-        }
         Ok(())
     }
 }

@@ -62,6 +62,29 @@ impl Validator<'_> {
                     ));
                 }
             }
+            // A key the shape does not use would be silently ignored: refused.
+            let unused: &[(&str, bool)] = match o.shape {
+                ObstacleShape::Sphere => {
+                    &[("size", o.size.is_some()), ("length", o.length.is_some())]
+                }
+                ObstacleShape::Capsule | ObstacleShape::Cylinder => &[("size", o.size.is_some())],
+                ObstacleShape::Box => &[
+                    ("radius", o.radius.is_some()),
+                    ("length", o.length.is_some()),
+                ],
+            };
+            if let Some((key, _)) = unused.iter().find(|(_, given)| *given) {
+                let what = format!("{:?}", o.shape).to_lowercase();
+                let uses = match o.shape {
+                    ObstacleShape::Sphere => "`radius`",
+                    ObstacleShape::Capsule | ObstacleShape::Cylinder => "`radius` and `length`",
+                    ObstacleShape::Box => "`size`",
+                };
+                return Err(self.bad(
+                    &format!("{k}.{key}"),
+                    format!("a {what} has no `{key}` (it uses {uses})"),
+                ));
+            }
             match o.shape {
                 ObstacleShape::Sphere => {
                     let r = o.radius.ok_or_else(|| {

@@ -174,3 +174,47 @@ pub fn on<'a>(msgs: &'a [Decoded], topic: &str) -> Vec<&'a serde_json::Value> {
         .map(|m| &m.value)
         .collect()
 }
+
+/// Runs `args` under a shell whose file-size limit is `kib` KiB with SIGXFSZ ignored: a
+/// write past the limit fails with EFBIG, as on a full disk (which needs root to stage).
+#[cfg(unix)]
+pub fn with_file_limit(dir: &std::path::Path, kib: u32, args: &[&str]) -> std::process::Output {
+    let quoted: Vec<String> = args.iter().map(|a| format!("'{a}'")).collect();
+    std::process::Command::new("bash")
+        .current_dir(dir)
+        .arg("-c")
+        .arg(format!(
+            "trap '' XFSZ; ulimit -f {kib}; exec '{}' {}",
+            bin(),
+            quoted.join(" ")
+        ))
+        .output()
+        .unwrap()
+}
+
+/// Runs `cmd` (stdin closed, output captured), killing it if it has not finished after
+/// `limit`; None when it hung.
+pub fn output_within(
+    cmd: &mut std::process::Command,
+    limit: std::time::Duration,
+) -> Option<std::process::Output> {
+    use std::process::Stdio;
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .stdin(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            return Some(child.wait_with_output().unwrap());
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            return None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}

@@ -36,6 +36,9 @@ declare_params! {
         /// target.
         min_step_deg: f64 = 0.1, from ABOVE_ZERO, to 90.0;
     }
+    order {
+        min_step_deg <= step_deg;
+    }
 }
 
 declare_params! {
@@ -93,5 +96,9 @@ declare_params! {
         pc_max: f64 = 1.0, from 0.0, to 1.0;
         pm_min: f64 = 0.005, from 0.0, to 1.0;
         pm_max: f64 = 0.1, from 0.0, to 1.0;
+    }
+    order {
+        pc_min <= pc_max;
+        pm_min <= pm_max;
     }
 }

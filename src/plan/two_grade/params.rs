@@ -29,7 +29,7 @@ declare_params! {
         final_generations: usize = 10, from 0, to limits::GENERATIONS;
         /// First-grade searches (each with fresh random populations) before a move is given
         /// up when no objective yields a valid path.
-        attempts: usize = 3, from 0, to limits::ATTEMPTS;
+        attempts: usize = 3, from 1, to limits::ATTEMPTS;
         pc: f64 = 0.8, from 0.0, to 1.0;
         pm: f64 = 0.15, from 0.0, to 1.0;
         /// Standard deviation of a mutation step, in gene units ([0, 1] spans a gene's range),
@@ -140,6 +140,10 @@ declare_params! {
         /// clearance to a stop at `stop_clearance`. Off, it runs at the planned rate except
         /// where it waits at the approach knot or for the free cup's surface gap.
         clock_slowdown: bool = true, from 0, to 1;
+    }
+    order {
+        stop_clearance < threat_clearance;
+        stop_clearance <= resume_clearance;
     }
 }
 
