@@ -120,7 +120,7 @@ fn run_refused_naming(sc: &Path, file: &str, keys: &[&str], limit: Duration) {
 
 /// Issue 25, item 12: keys a shape does not use were not checked (a box with
 /// `radius = 7, length = -3` ran and passed). Every key an obstacle's shape does not use
-/// is refused.
+/// is refused, and so is a step key its kind ignores.
 #[test]
 fn an_obstacle_key_its_shape_does_not_use_is_refused() {
     let d = tmp("shape-keys");
@@ -181,6 +181,18 @@ fn an_obstacle_key_its_shape_does_not_use_is_refused() {
         }
         run_refused(&sc, &[&format!("obstacle[0].{key}")]);
     }
+    // The same class in a step: a body shift's `margin` applies only with `unload`.
+    let text = std::fs::read_to_string(root().join("worlds/step_floor.toml"))
+        .unwrap()
+        .replace("../models", &root().join("models").display().to_string())
+        .replacen(
+            "unload = \"a\"\nmargin = 0.06",
+            "by = [0.01, 0.0, 0.0]\nmargin = 0.06",
+            1,
+        );
+    let sc = d.join("margin.toml");
+    std::fs::write(&sc, text).unwrap();
+    run_refused(&sc, &["task.step[1].margin"]);
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -29,8 +29,10 @@ pub const MAX_BARS: usize = 64;
 /// Most contact spheres on one bar (`bar.count`; the paper uses 6).
 pub const MAX_SPHERES_PER_BAR: usize = 1000;
 
-/// Most links of a URDF (this robot has 22), and so most joints.
-pub const MAX_LINKS: usize = 1000;
+/// Most links of a URDF (this robot has 22), and so most joints: loading is linear in
+/// them (a 10,000-link chain loads in a second), what costs per tick is bounded by the
+/// collision shapes below.
+pub const MAX_LINKS: usize = 100_000;
 
 /// Most collision shapes of one link, and of the whole URDF: each is checked against every
 /// obstacle at every control tick.

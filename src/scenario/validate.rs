@@ -372,6 +372,12 @@ impl Validator<'_> {
                     }
                     if let Some(l) = unload {
                         self.limb(&format!("{k}.unload"), l)?;
+                    } else if *margin != 0.0 {
+                        // Ignored without `unload`: refused like any key that does not apply.
+                        return Err(self.bad(
+                            &format!("{k}.margin"),
+                            "applies only with `unload` (the distance from the line through the other cups)",
+                        ));
                     }
                 }
                 Step::Release { limb } => self.limb(&format!("{k}.limb"), limb)?,
