@@ -158,8 +158,17 @@ fn every_simple_documented_bound_is_the_code_s_bound() {
     let mut wrong = vec![];
     for (d, (lo, hi)) in &all {
         let integer = d.row.ty == "integer";
-        let with_value = |v: f64| {
-            let (base, doc) = d.set(&[format!("{} = {}", d.row.key, toml_number(v, &d.row.ty))]);
+        // A value at a bound is tried alone, then with the keys that bound this one at the
+        // same value (a minimum at its maximum's bound); a value past it alone, so that the
+        // error is about this key.
+        let with_value = |v: f64, partners: bool| {
+            let mut set = vec![format!("{} = {}", d.row.key, toml_number(v, &d.row.ty))];
+            if partners {
+                for p in &d.row.partners {
+                    set.push(format!("{p} = {}", toml_number(v, &d.row.ty)));
+                }
+            }
+            let (base, doc) = d.set(&set);
             parse(&base, &doc)
         };
         let step = |b: f64| {
@@ -170,13 +179,13 @@ fn every_simple_documented_bound_is_the_code_s_bound() {
             }
         };
         for (at, past) in [(*lo, lo - step(*lo)), (*hi, hi + step(*hi))] {
-            if let Err(e) = with_value(at) {
+            if let Err(e) = with_value(at, false).or_else(|_| with_value(at, true)) {
                 wrong.push(format!(
                     "{} = {at} (a documented bound) is refused: {e}",
                     d.name()
                 ));
             }
-            match with_value(past) {
+            match with_value(past, false) {
                 Ok(_) => wrong.push(format!(
                     "{} = {past} (past a documented bound) is accepted",
                     d.name()

@@ -38,29 +38,39 @@ pub fn planner_parameters() -> String {
         "task.ga",
         "Method A, the progressive GA (also the GA phases of `vsga`).",
         GaParams::default().declared(),
+        &GaParams::order(),
     );
     section::<VsParams>(
         &mut s,
         "task.vsga",
         "Method A, the variable-structure GA's fitness and rules.",
         VsParams::default().declared(),
+        &VsParams::order(),
     );
     section::<RrtParams>(
         &mut s,
         "task.rrt",
         "The RRT-Connect baseline.",
         RrtParams::default().declared(),
+        &RrtParams::order(),
     );
     section::<TwoGradeParams>(
         &mut s,
         "task.two_grade",
         "Method B, the two-grade search (first grade, motion, second grade's answers).",
         TwoGradeParams::default().declared(),
+        &TwoGradeParams::order(),
     );
     s
 }
 
-fn section<T: DeserializeOwned>(s: &mut String, table: &str, what: &str, params: Vec<Param>) {
+fn section<T: DeserializeOwned>(
+    s: &mut String,
+    table: &str,
+    what: &str,
+    params: Vec<Param>,
+    order: &[(&str, &str, &str)],
+) {
     let _ = write!(
         s,
         "\n## `[{table}]`\n\n{what}\n\n| key | type | default | bounds | description |\n|---|---|---|---|---|\n"
@@ -80,6 +90,17 @@ fn section<T: DeserializeOwned>(s: &mut String, table: &str, what: &str, params:
             "| `{}` | {ty} | {default} | {bounds} | {} |",
             p.name,
             doc.replace('|', "\\|")
+        );
+    }
+    if !order.is_empty() {
+        let pairs: Vec<String> = order
+            .iter()
+            .map(|(a, op, b)| format!("`{a}` {} `{b}`", if *op == "<" { "<" } else { "≤" }))
+            .collect();
+        let _ = writeln!(
+            s,
+            "\nIn order (else bad input, naming the first): {}.",
+            pairs.join(", ")
         );
     }
 }

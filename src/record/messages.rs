@@ -160,7 +160,9 @@ pub struct PlanningCall {
     pub kind: CallKind,
     /// s of simulated time charged (0 under the free clock).
     pub latency: f64,
-    /// s of CPU time it took on the machine that ran the bench.
+    /// s of CPU time it took on the machine that ran the bench, under the measured clock
+    /// (0 under the modelled and free clocks, so that their logs are the same bytes run
+    /// after run).
     pub cpu: f64,
     /// Counted work: forward kinematics, leg IK, validity checks, distance queries, point
     /// projections, fuzzy inferences, GA candidate evaluations.

@@ -75,6 +75,7 @@ impl RunObserver for Recorder {
         self.scene = Some(SceneBuilder::new(&world.surfaces));
         self.shapes = Some(clearance::LinkShapes::new(model));
         self.criterion = sc.criteria.min_clearance;
+        self.log_cpu = sc.planning.clock == crate::scenario::PlanningClock::Measured;
         self.state.cups = first.cups.iter().map(|c| c.mode).collect();
         self.state.present = first
             .obstacles

@@ -36,6 +36,11 @@ pub struct Row {
     pub example: String,
     /// `key = value` pairs the example needs beside it.
     pub with: Vec<String>,
+    /// Keys of the element the example must not have beside it (`and no `key``).
+    pub without: Vec<String>,
+    /// Keys that bound this one (a minimum and its maximum): a value at a bound is tried
+    /// with them at the same value.
+    pub partners: Vec<String>,
     /// The type and bounds cells.
     pub ty: String,
     pub bounds: String,
@@ -90,12 +95,18 @@ pub fn scenario_sections() -> Vec<Section> {
             );
             let s = out.last_mut().expect("a row after a <!-- table --> mark");
             let example_cell = cells[5];
-            let with = match example_cell.split_once(" with ") {
-                Some((_, w)) => w
-                    .split("`, `")
-                    .map(|x| x.trim_matches('`').to_string())
-                    .collect(),
-                None => vec![],
+            let (with, without) = match example_cell.split_once(" with ") {
+                Some((_, w)) => {
+                    let (w, no) = w.split_once(" and no ").unwrap_or((w, ""));
+                    let list = |x: &str| -> Vec<String> {
+                        x.split("`, `")
+                            .map(|x| x.trim_matches('`').to_string())
+                            .filter(|x| !x.is_empty())
+                            .collect()
+                    };
+                    (list(w), list(no))
+                }
+                None => (vec![], vec![]),
             };
             s.rows.push(Row {
                 key: ticked(cells[0]).unwrap(),
@@ -104,6 +115,8 @@ pub fn scenario_sections() -> Vec<Section> {
                     .and_then(ticked),
                 example: ticked(example_cell).unwrap_or_else(|| panic!("no example: {line}")),
                 with,
+                without,
+                partners: vec![],
                 ty: cells[1].trim().to_string(),
                 bounds: cells[4].trim().to_string(),
             });
@@ -117,13 +130,29 @@ pub fn scenario_sections() -> Vec<Section> {
 pub fn planner_rows() -> Vec<(String, Row)> {
     let text = trilimb::cli::reference::planner_parameters();
     let mut table = String::new();
-    let mut out = vec![];
+    let mut out: Vec<(String, Row)> = vec![];
     for line in text.lines() {
         if let Some(t) = line
             .strip_prefix("## `[")
             .and_then(|t| t.strip_suffix("]`"))
         {
             table = t.to_string();
+        } else if let Some(pairs) =
+            line.strip_prefix("In order (else bad input, naming the first): ")
+        {
+            for pair in pairs.trim_end_matches('.').split(", ") {
+                let keys: Vec<String> = pair.split(' ').filter_map(ticked).collect();
+                assert_eq!(keys.len(), 2, "a pair of keys: {pair}");
+                for (t, row) in out.iter_mut() {
+                    if *t == table {
+                        if row.key == keys[0] {
+                            row.partners.push(keys[1].clone());
+                        } else if row.key == keys[1] {
+                            row.partners.push(keys[0].clone());
+                        }
+                    }
+                }
+            }
         } else if line.starts_with("| `") {
             let cells: Vec<&str> = line.trim_matches('|').split(" | ").collect();
             out.push((
@@ -133,6 +162,8 @@ pub fn planner_rows() -> Vec<(String, Row)> {
                     default: None,
                     example: cells[2].trim().to_string(),
                     with: vec![],
+                    without: vec![],
+                    partners: vec![],
                     ty: cells[1].trim().to_string(),
                     bounds: cells[3].trim().to_string(),
                 },
@@ -250,6 +281,9 @@ impl Documented {
             keep,
         );
         edit(t);
+        for k in &self.row.without {
+            t.remove(k);
+        }
         for w in &self.row.with {
             let (k, v) = w.split_once(" = ").unwrap();
             t.insert(k.trim().to_string(), value(v.trim()));

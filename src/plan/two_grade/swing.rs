@@ -174,8 +174,16 @@ impl TwoGrade {
         self.compliance_ticks += 1;
         // Ours, not the paper's: the clock slows with the limb's clearance, to a stop at
         // `stop_clearance` (`clock_slowdown`).
-        let mut rate = if p.clock_slowdown {
-            ((here - p.stop_clearance) / (p.threat_clearance - p.stop_clearance)).clamp(0.0, 1.0)
+        // With the two equal the slowdown is a step: full rate above `stop_clearance`.
+        let band = p.threat_clearance - p.stop_clearance;
+        let mut rate = if p.clock_slowdown && band > 0.0 {
+            ((here - p.stop_clearance) / band).clamp(0.0, 1.0)
+        } else if p.clock_slowdown {
+            if here > p.stop_clearance {
+                1.0
+            } else {
+                0.0
+            }
         } else {
             1.0
         };
