@@ -1,6 +1,9 @@
-//! The validity and clearance checker: clearance equals parry's distance (and the
-//! analytic one), the BVH search equals a brute-force loop, each kind of violation is
-//! rejected, motion checks find the first invalid state.
+//! The validity and clearance checker: clearance lies in the oracle's interval
+//! (`tests/oracle`, no code shared with `kin::distance` or parry) and equals the analytic
+//! gap, the BVH search equals a brute-force loop, each kind of violation is rejected,
+//! motion checks find the first invalid state.
+
+mod oracle;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
@@ -57,46 +60,44 @@ fn clearance_to_a_sphere_over_the_body_is_the_analytic_gap() {
 }
 
 #[test]
-fn clearance_to_a_box_equals_parry_distance_over_every_link_shape() {
+fn clearance_to_a_box_lies_in_the_oracles_interval_over_every_link_shape() {
     let (m, base, q) = setup();
     let c = Checker::new(&m);
     let rot = UnitQuaternion::from_euler_angles(0.3, 0.2, 0.9);
     let pose = Isometry3::from_parts(Translation3::new(0.25, 0.1, 0.15), rot);
-    let shape = kin::check::obstacle_shape(&ShapeKind::Box {
+    let kind = ShapeKind::Box {
         half: Vector3::new(0.03, 0.05, 0.02),
-    });
+    };
     let env = Environment::new(
         floor(),
         vec![KnownObstacle {
             velocity: nalgebra::Vector3::zeros(),
             name: "b".into(),
-            shape: shape.clone(),
+            shape: kin::check::obstacle_shape(&kind),
             pose,
         }],
     );
     let r = c.check(&base, &q, &env);
     let poses = kin::forward(&m, &base, &q);
-    let mut best = f64::MAX;
+    let (mut lo, mut hi) = (f64::MAX, f64::MAX);
     for (li, l) in m.links.iter().enumerate() {
         for s in &l.collision {
-            let p = trilimb::kin::convert::pose_to_glam(
-                &(poses[li] * s.origin * trilimb::kin::shape::shape_frame(&s.kind)),
+            let (a, b) = oracle::oracle(
+                &s.kind,
+                &(poses[li] * s.origin),
+                &kind,
+                &pose,
+                1e-7,
+                1_000_000,
             );
-            let d = parry3d::query::distance(
-                &p,
-                trilimb::kin::shape::shape_of(&s.kind).as_ref(),
-                &trilimb::kin::convert::pose_to_glam(&pose),
-                shape.as_ref(),
-            )
-            .unwrap()
-            .distance as f64;
-            best = best.min(d);
+            lo = lo.min(a);
+            hi = hi.min(b);
         }
     }
+    let d = r.clearance.unwrap().distance;
     assert!(
-        (r.clearance.unwrap().distance - best).abs() < 1e-9,
-        "{:?} vs {best}",
-        r.clearance
+        d <= hi + 1e-12 && d >= lo - trilimb::kin::distance::DISTANCE_TOLERANCE,
+        "{d} not in [{lo}, {hi}]"
     );
 }
 
@@ -189,7 +190,7 @@ fn motion_check_finds_the_first_invalid_state() {
     q_up[m.limbs[0].worm[1]] = 80f64.to_radians();
     assert!(c.check(&base, &q, &env).valid());
     let err = *c
-        .check_motion((&base, &q), (&base, &q_up), &env, 1f64.to_radians())
+        .check_motion((&base, &q), (&base, &q_up), &env)
         .unwrap_err();
     assert!(
         err.0 > 0.0 && err.0 < 1.0,
@@ -197,5 +198,5 @@ fn motion_check_finds_the_first_invalid_state() {
         err.0
     );
     assert!(!err.1.obstacle_collisions.is_empty());
-    assert!(c.check_motion((&base, &q), (&base, &q), &env, 0.01).is_ok());
+    assert!(c.check_motion((&base, &q), (&base, &q), &env).is_ok());
 }

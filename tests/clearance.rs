@@ -1,13 +1,15 @@
-//! The bench's clearance against an independent computation: parry distances between the
-//! posed collision shapes of the robot (the model's shapes at the snapshot's link poses)
-//! and each present obstacle (its scenario shape at the snapshot's obstacle pose), at
-//! every control tick, for every obstacle shape, fixed and moving.
+//! The bench's clearance against an independent computation: the oracle of
+//! `tests/oracle` (closed-form point distances and a branch-and-bound over a surface,
+//! sharing no code with `kin::distance` or parry), between the posed collision shapes of
+//! the robot (the model's shapes at the snapshot's link poses) and each present obstacle
+//! (its scenario shape at the snapshot's obstacle pose), at every control tick, for every
+//! obstacle shape, fixed and moving.
 
-use nalgebra::{Isometry3, Vector3};
+use nalgebra::Vector3;
 use std::path::Path;
-use trilimb::kin::convert::pose_to_glam;
-use trilimb::kin::shape::{shape_frame, shape_of};
 use trilimb::model::{RobotModel, ShapeKind};
+
+mod oracle;
 use trilimb::run::{run_observed, Event, RunObserver, RunOptions, Snapshot, WorldInfo};
 use trilimb::scenario::{ObstacleShape, ObstacleSpec, Scenario};
 use trilimb::verdict::{Metrics, Verdict};
@@ -35,57 +37,55 @@ fn obstacle_kind(s: &ObstacleSpec) -> ShapeKind {
     }
 }
 
-/// Records, every tick with an obstacle present, the bench's clearance and the
-/// independent one.
+/// Records, every tick with an obstacle present, the bench's clearance and the oracle's
+/// interval for it.
 struct Compare {
-    pairs: Vec<(f64, f64, f64)>,
+    pairs: Vec<(f64, f64, (f64, f64))>,
 }
 
 impl RunObserver for Compare {
     fn start(&mut self, _: &RobotModel, _: &Scenario, _: &WorldInfo, _: &Snapshot, _: u64) {}
     fn tick(&mut self, model: &RobotModel, s: &Snapshot) {
-        let mut best = f64::INFINITY;
+        let (mut lo, mut hi) = (f64::INFINITY, f64::INFINITY);
         for o in s.obstacles.iter().filter(|o| o.present) {
             let kind = obstacle_kind(&o.spec);
-            let oshape = shape_of(&kind);
-            let opose = pose_to_glam(&(o.pose * shape_frame(&kind)));
             for (li, link) in model.links.iter().enumerate() {
                 for c in &link.collision {
-                    let pose: Isometry3<f64> = s.link_poses[li] * c.origin * shape_frame(&c.kind);
-                    let d = parry3d::query::distance(
-                        &pose_to_glam(&pose),
-                        shape_of(&c.kind).as_ref(),
-                        &opose,
-                        oshape.as_ref(),
-                    )
-                    .unwrap()
-                    .distance as f64;
-                    best = best.min(d);
+                    let pose = s.link_poses[li] * c.origin;
+                    let (l, h) = oracle::oracle(&c.kind, &pose, &kind, &o.pose, 1e-6, 200_000);
+                    lo = lo.min(l);
+                    hi = hi.min(h);
                 }
             }
         }
-        if best.is_finite() {
+        if hi.is_finite() {
             let bench = s.clearance.map(|c| c.distance).unwrap_or(f64::NAN);
-            self.pairs.push((s.time, bench, best));
+            self.pairs.push((s.time, bench, (lo, hi)));
         }
     }
     fn event(&mut self, _: &Event) {}
     fn finish(&mut self, _: &Verdict, _: &Metrics, _: f64) {}
 }
 
-/// The largest |bench − independent| clearance (m) over a run of `text` as a scenario.
-fn worst_disagreement(text: &str) -> (f64, usize) {
+/// m: the most the bench's clearance is above the oracle's interval, the most it is
+/// below, and the ticks compared, over a run of `text` as a scenario.
+fn worst_disagreement(text: &str) -> (f64, f64, usize) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/clearance_check.toml");
     let sc = Scenario::parse(&path, text.to_string()).expect("scenario");
     let model = RobotModel::load(&sc.model_path).unwrap();
     let mut obs = Compare { pairs: Vec::new() };
     run_observed(&model, &sc, &RunOptions::default(), &mut obs);
-    let worst = obs
+    let above = obs
         .pairs
         .iter()
-        .map(|(_, a, b)| (a - b).abs())
+        .map(|(_, b, (_, hi))| b - hi)
         .fold(0.0, f64::max);
-    (worst, obs.pairs.len())
+    let below = obs
+        .pairs
+        .iter()
+        .map(|(_, b, (lo, _))| lo - b)
+        .fold(0.0, f64::max);
+    (above, below, obs.pairs.len())
 }
 
 #[test]
@@ -114,15 +114,18 @@ fn the_benchs_clearance_matches_the_posed_shapes_for_every_shape_fixed_and_movin
             );
             let text = format!("{}{obstacle}{}", &base[..cut], &base[end..])
                 .replace("duration = 40.0", "duration = 12.0");
-            let (worst, n) = worst_disagreement(&text);
+            let (above, below, n) = worst_disagreement(&text);
             assert!(
                 n > 500,
                 "{shape} moving {moving}: only {n} ticks with the obstacle"
             );
+            // Never above the true distance; below it by at most the distance routine's
+            // tolerance and the f32 rounding of the physics' poses (1 µm in all).
             assert!(
-                worst < 1e-4,
-                "{shape} moving {moving}: bench and posed shapes differ by {:.3} mm",
-                worst * 1e3
+                above < 1e-6 && below < 1e-6,
+                "{shape} moving {moving}: the bench reads up to {:.4} mm above and {:.4} mm below the oracle",
+                above * 1e3,
+                below * 1e3
             );
         }
     }

@@ -1,15 +1,19 @@
 //! The validity and clearance checker every planner shares (OMPL style): joint limits,
 //! self-collision (contact spheres of different limbs), collision with the floor, the
 //! wall and the known obstacles, and the smallest clearance with the link and obstacle
-//! that give it. Geometry queries are parry's; many obstacles sit in a parry BVH.
+//! that give it. Distances are `kin::distance`'s (f64, never above the true distance);
+//! many obstacles sit in a parry BVH of their bounding boxes. A motion is checked on its
+//! whole way, not only at its poses ([`Checker::check_motion`], `kin::motion`).
 
 use crate::kin;
+use crate::kin::distance::{distance, Convex};
+use crate::kin::motion::{lowest, MotionBound, Seek};
 use crate::model::{JointDrive, LinkId, RobotModel, ShapeKind};
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d::bounding_volume::Aabb;
+use parry3d::bounding_volume::BoundingVolume;
 use parry3d::math::{Pose, Vector};
 use parry3d::partitioning::{Bvh, BvhBuildStrategy};
-use parry3d::query;
 use parry3d::shape::{Shape, SharedShape};
 
 /// An obstacle as perception reports it: a shape at a pose (world).
@@ -40,8 +44,10 @@ pub struct Environment {
     /// Outward normal and a point of each steel plane.
     planes: Vec<(Vector3<f64>, Vector3<f64>)>,
     obstacles: Vec<KnownObstacle>,
+    /// Each obstacle's primitive (from its parry shape).
+    convex: Vec<Convex>,
     /// Each BVH leaf: the obstacle it is a place of, and that place.
-    leaves: Vec<(usize, Pose)>,
+    leaves: Vec<(usize, Isometry3<f64>)>,
     bvh: Bvh,
     /// s ahead a moving obstacle's places reach.
     horizon: f64,
@@ -68,24 +74,34 @@ impl Environment {
     ) -> Environment {
         let mut leaves = Vec::new();
         for (i, o) in obstacles.iter().enumerate() {
-            leaves.push((i, to_pose(&o.pose)));
+            leaves.push((i, o.pose));
             if o.velocity.norm() > 0.0 && horizon > 0.0 {
                 for k in 1..=samples {
                     let dt = horizon * k as f64 / samples as f64;
                     let mut p = o.pose;
                     p.translation.vector += o.velocity * dt;
-                    leaves.push((i, to_pose(&p)));
+                    leaves.push((i, p));
                 }
             }
         }
         let aabbs: Vec<Aabb> = leaves
             .iter()
-            .map(|(i, p)| obstacles[*i].shape.compute_aabb(p))
+            .map(|(i, p)| {
+                obstacles[*i]
+                    .shape
+                    .compute_aabb(&to_pose(p))
+                    .loosened(AABB_SLACK)
+            })
             .collect();
         let bvh = Bvh::from_leaves(BvhBuildStrategy::default(), &aabbs);
+        let convex = obstacles
+            .iter()
+            .map(|o| Convex::of_parry(o.shape.as_ref()))
+            .collect();
         Environment {
             planes,
             obstacles,
+            convex,
             leaves,
             bvh,
             horizon,
@@ -103,7 +119,7 @@ impl Environment {
         self.leaves
             .iter()
             .map(|(i, p)| KnownObstacle {
-                pose: crate::kin::convert::pose_to_na(p),
+                pose: *p,
                 velocity: Vector3::zeros(),
                 ..self.obstacles[*i].clone()
             })
@@ -142,6 +158,15 @@ pub struct Report {
     /// (link, obstacle) pairs in contact.
     pub obstacle_collisions: Vec<(LinkId, usize)>,
     pub clearance: Option<Clearance>,
+    /// m: the nearest obstacle to the moving links (every link unless checked with
+    /// [`Checker::check_moving`]); infinite without obstacles.
+    pub moving_clearance: f64,
+    /// m: how far the moving links are from any contact, at most as much as a robot point
+    /// has to move to make one: the least of their obstacle clearance, their (non-cup)
+    /// heights above the steel surfaces and half the gap between the contact spheres of a
+    /// moving limb and any other (two limbs close at up to twice a point's speed); −∞ past
+    /// a joint limit. The parts that do not move are checked by the rest of the report.
+    pub margin: f64,
 }
 
 impl Report {
@@ -153,11 +178,41 @@ impl Report {
     }
 }
 
+/// Which links move in a motion (per link), so that a motion's margin counts only them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Moving(pub Vec<bool>);
+
+impl Moving {
+    pub fn all(model: &RobotModel) -> Moving {
+        Moving(vec![true; model.links.len()])
+    }
+
+    /// The links a limb's joints move (everything downstream of them).
+    pub fn limb(model: &RobotModel, limb: usize) -> Moving {
+        let mut m = vec![false; model.links.len()];
+        for j in &model.joints {
+            m[j.child] = m[j.parent] || j.limb == limb;
+        }
+        Moving(m)
+    }
+
+    /// The links that move from joints `a` to `b` (everything when the body moves).
+    pub fn between(model: &RobotModel, a: &[f64], b: &[f64], body_moves: bool) -> Moving {
+        let mut m = vec![body_moves; model.links.len()];
+        for (k, j) in model.joints.iter().enumerate() {
+            m[j.child] = m[j.parent] || a[k] != b[k];
+        }
+        Moving(m)
+    }
+}
+
 /// Checks configurations of one robot model. Immutable; share it between planners.
 pub struct Checker<'m> {
     model: &'m RobotModel,
     /// Per link: its collision shapes with their frames in the link frame.
-    shapes: Vec<Vec<(SharedShape, Isometry3<f64>)>>,
+    shapes: Vec<Vec<(SharedShape, Convex, Isometry3<f64>)>>,
+    /// How far robot points can move for a joint or body motion.
+    bound: MotionBound,
     /// Links exempt from surface checks (the cups touch surfaces by design).
     cups: Vec<LinkId>,
     /// Per contact sphere: its limb.
@@ -175,6 +230,7 @@ impl<'m> Checker<'m> {
                     .map(|s| {
                         (
                             crate::kin::shape::shape_of(&s.kind),
+                            Convex::of(&s.kind),
                             s.origin * crate::kin::shape::shape_frame(&s.kind),
                         )
                     })
@@ -196,9 +252,15 @@ impl<'m> Checker<'m> {
         Checker {
             model,
             shapes,
+            bound: MotionBound::new(model),
             cups,
             sphere_limb,
         }
+    }
+
+    /// The model's motion bound (lever arms), for callers that check their own motions.
+    pub fn motion_bound(&self) -> &MotionBound {
+        &self.bound
     }
 
     /// Checks the configuration (base pose and joint vector, model joint order).
@@ -209,14 +271,90 @@ impl<'m> Checker<'m> {
 
     /// Checks link poses already computed by [`kin::forward`].
     pub fn check_poses(&self, poses: &[Isometry3<f64>], q: &[f64], env: &Environment) -> Report {
+        self.check_moving(poses, q, env, None)
+    }
+
+    /// [`Checker::check_poses`], with the margin of the `moving` links only (all: None).
+    pub fn check_moving(
+        &self,
+        poses: &[Isometry3<f64>],
+        q: &[f64],
+        env: &Environment,
+        moving: Option<&Moving>,
+    ) -> Report {
         let m = self.model;
+        let moves = |l: LinkId| moving.is_none_or(|mv| mv.0[l]);
         let mut r = Report::default();
         for (j, jt) in m.joints.iter().enumerate() {
             if jt.drive == JointDrive::Worm && (q[j] < jt.lower - 1e-9 || q[j] > jt.upper + 1e-9) {
                 r.joint_limits.push(j);
             }
         }
-        // Self-collision: contact spheres of different limbs, after a per-limb box test.
+        let mut limb_moves = vec![false; m.limbs.len()];
+        for (l, link) in m.links.iter().enumerate() {
+            if let Some(j) = link.parent_joint {
+                limb_moves[m.joints[j].limb] |= moves(l);
+            }
+        }
+        let self_gap = self.self_gap(poses, &limb_moves, &mut r.self_collisions);
+        // Surfaces and obstacles.
+        let mut surface_gap = f64::INFINITY;
+        r.moving_clearance = f64::INFINITY;
+        let mut best: Option<Clearance> = None;
+        for (link, shapes) in self.shapes.iter().enumerate() {
+            for (shape, convex, local) in shapes {
+                let pose = poses[link] * local;
+                if !self.cups.contains(&link) {
+                    for (n, p) in &env.planes {
+                        let height = plane_height(convex, &pose, n, p);
+                        if moves(link) {
+                            surface_gap = surface_gap.min(height);
+                        }
+                        if height < 0.0 && !r.surface_collisions.contains(&link) {
+                            r.surface_collisions.push(link);
+                        }
+                    }
+                }
+                let mut max = best.map(|b| b.distance).unwrap_or(f64::MAX);
+                if moves(link) {
+                    max = max.max(r.moving_clearance.min(f64::MAX));
+                }
+                if let Some(c) = nearest_obstacle(env, shape.as_ref(), convex, &pose, max) {
+                    if c.0 <= 0.0 && !r.obstacle_collisions.contains(&(link, c.1)) {
+                        r.obstacle_collisions.push((link, c.1));
+                    }
+                    if moves(link) {
+                        r.moving_clearance = r.moving_clearance.min(c.0);
+                    }
+                    if best.is_none_or(|b| c.0 < b.distance) {
+                        best = Some(Clearance {
+                            distance: c.0,
+                            link,
+                            obstacle: c.1,
+                        });
+                    }
+                }
+            }
+        }
+        r.clearance = best;
+        r.margin = if r.joint_limits.is_empty() {
+            r.moving_clearance.min(surface_gap).min(self_gap / 2.0)
+        } else {
+            f64::NEG_INFINITY
+        };
+        r
+    }
+
+    /// m: a lower bound on the smallest gap between contact spheres of different limbs,
+    /// one of which moves (the box gap of two limbs' sphere bounds where those are
+    /// apart); pushes the pairs of limbs whose spheres overlap.
+    fn self_gap(
+        &self,
+        poses: &[Isometry3<f64>],
+        limb_moves: &[bool],
+        hits: &mut Vec<(usize, usize)>,
+    ) -> f64 {
+        let m = self.model;
         let centres: Vec<Vector3<f64>> = m
             .contact_spheres
             .iter()
@@ -232,71 +370,37 @@ impl<'m> Checker<'m> {
                 hi[l] = hi[l].sup(&c.add_scalar(rad));
             }
         }
+        let mut gap = f64::INFINITY;
         for a in 0..nl {
             for b in a + 1..nl {
-                if (0..3).any(|k| lo[a][k] > hi[b][k] || lo[b][k] > hi[a][k]) {
+                let counts = limb_moves[a] || limb_moves[b];
+                let apart = (lo[a] - hi[b]).sup(&(lo[b] - hi[a])).sup(&Vector3::zeros());
+                if apart.norm() > 0.0 {
+                    if counts {
+                        gap = gap.min(apart.norm());
+                    }
                     continue;
                 }
-                let hit = (0..centres.len())
-                    .filter(|&i| self.sphere_limb[i] == a)
-                    .any(|i| {
-                        (0..centres.len())
-                            .filter(|&k| self.sphere_limb[k] == b)
-                            .any(|k| {
-                                let rr = m.contact_spheres[i].radius + m.contact_spheres[k].radius;
-                                (centres[i] - centres[k]).norm_squared() < rr * rr
-                            })
-                    });
-                if hit {
-                    r.self_collisions.push((a, b));
+                let mut pair = f64::INFINITY;
+                for i in (0..centres.len()).filter(|&i| self.sphere_limb[i] == a) {
+                    for k in (0..centres.len()).filter(|&k| self.sphere_limb[k] == b) {
+                        let rr = m.contact_spheres[i].radius + m.contact_spheres[k].radius;
+                        pair = pair.min((centres[i] - centres[k]).norm() - rr);
+                    }
+                }
+                if pair < 0.0 {
+                    hits.push((a, b));
+                }
+                if counts {
+                    gap = gap.min(pair);
                 }
             }
         }
-        // Surfaces and obstacles.
-        let mut best: Option<Clearance> = None;
-        for (link, shapes) in self.shapes.iter().enumerate() {
-            for (shape, local) in shapes {
-                let pose = to_pose(&(poses[link] * local));
-                if !self.cups.contains(&link) {
-                    for (n, p) in &env.planes {
-                        // The shape's deepest point along −n (its support point).
-                        let dir = Vector::new(-n.x as f32, -n.y as f32, -n.z as f32);
-                        let Some(sm) = shape.as_support_map() else {
-                            continue;
-                        };
-                        let deepest = sm.support_point(&pose, dir);
-                        let height =
-                            (deepest - Vector::new(p.x as f32, p.y as f32, p.z as f32)).dot(-dir);
-                        if height < 0.0 && !r.surface_collisions.contains(&link) {
-                            r.surface_collisions.push(link);
-                        }
-                    }
-                }
-                if let Some(c) = nearest_obstacle(
-                    env,
-                    shape.as_ref(),
-                    &pose,
-                    best.map(|b| b.distance).unwrap_or(f64::MAX),
-                ) {
-                    if c.0 <= 0.0 && !r.obstacle_collisions.contains(&(link, c.1)) {
-                        r.obstacle_collisions.push((link, c.1));
-                    }
-                    if best.is_none_or(|b| c.0 < b.distance) {
-                        best = Some(Clearance {
-                            distance: c.0,
-                            link,
-                            obstacle: c.1,
-                        });
-                    }
-                }
-            }
-        }
-        r.clearance = best;
-        r
+        gap
     }
 
     /// m: the smallest height of `links`' collision shapes above any steel surface
-    /// (negative inside one), by parry support points; infinite without shapes.
+    /// (negative inside one), by support points; infinite without shapes.
     pub fn surface_gap(
         &self,
         poses: &[Isometry3<f64>],
@@ -305,78 +409,104 @@ impl<'m> Checker<'m> {
     ) -> f64 {
         let mut gap = f64::INFINITY;
         for &link in links {
-            for (shape, local) in &self.shapes[link] {
-                let Some(sm) = shape.as_support_map() else {
-                    continue;
-                };
-                let pose = to_pose(&(poses[link] * local));
+            for (_, convex, local) in &self.shapes[link] {
+                let pose = poses[link] * local;
                 for (n, p) in &env.planes {
-                    let dir = Vector::new(-n.x as f32, -n.y as f32, -n.z as f32);
-                    let deepest = sm.support_point(&pose, dir);
-                    let h = (deepest - Vector::new(p.x as f32, p.y as f32, p.z as f32)).dot(-dir);
-                    gap = gap.min(h as f64);
+                    gap = gap.min(plane_height(convex, &pose, n, p));
                 }
             }
         }
         gap
     }
 
-    /// Checks the straight joint-space motion from `a` to `b` (base interpolated too) at
-    /// `resolution` (rad, largest joint step between checks). Returns the first invalid
-    /// state's fraction of the way and report.
+    /// Checks the straight motion from `a` to `b` (joints linear, the body's pose by
+    /// `Isometry3::lerp_slerp`) on its whole way: every pose on it is valid, not only the
+    /// ones checked. Poses are checked where the clearances at the ones already checked do
+    /// not cover the way between them, down to [`crate::kin::motion::MOTION_STEP`] of
+    /// travel of any robot point (see `kin::motion`). Err: the fraction of the way of the
+    /// pose that fails (or is not clear enough for its neighbours) and its report.
     pub fn check_motion(
         &self,
         a: (&Isometry3<f64>, &[f64]),
         b: (&Isometry3<f64>, &[f64]),
         env: &Environment,
-        resolution: f64,
     ) -> Result<(), Box<(f64, Report)>> {
-        let span =
-            a.1.iter()
-                .zip(b.1)
-                .map(|(x, y)| (x - y).abs())
-                .fold(0.0, f64::max);
-        let n = ((span / resolution.max(1e-6)).ceil() as usize).max(1);
         let mut q = vec![0.0; a.1.len()];
-        for i in 0..=n {
-            let s = i as f64 / n as f64;
+        let moving = Moving::between(self.model, a.1, b.1, a.0 != b.0);
+        let mut at = |s: f64| {
             for (k, v) in q.iter_mut().enumerate() {
                 *v = a.1[k] + (b.1[k] - a.1[k]) * s;
             }
             let base = a.0.lerp_slerp(b.0, s);
-            let r = self.check(&base, &q, env);
-            if !r.valid() {
-                return Err(Box::new((s, r)));
-            }
+            let poses = kin::forward(self.model, &base, &q);
+            self.check_moving(&poses, &q, env, Some(&moving))
+        };
+        let (ra, rb) = (at(0.0), at(1.0));
+        if !ra.valid() {
+            return Err(Box::new((0.0, ra)));
         }
-        Ok(())
+        // A failing last pose: the walk still looks for an earlier failure.
+        let mb = if rb.valid() {
+            rb.margin
+        } else {
+            f64::NEG_INFINITY
+        };
+        let length = self.bound.straight(a, b);
+        let found = lowest(
+            ra.margin,
+            mb,
+            Seek::Above(0.0),
+            &|s0, s1| (s1 - s0) * length,
+            &mut |s| at(s).margin,
+        );
+        if found.bound > 0.0 {
+            Ok(())
+        } else {
+            Err(Box::new((found.at, at(found.at))))
+        }
     }
 }
 
-/// Best-first search of the obstacle BVH for the obstacle nearest to a shape (m, index),
-/// pruning anything not nearer than `max`.
+/// m: how far a link shape at `pose` reaches above the plane through `p` with outward
+/// normal `n` at its deepest point (negative inside).
+fn plane_height(c: &Convex, pose: &Isometry3<f64>, n: &Vector3<f64>, p: &Vector3<f64>) -> f64 {
+    (c.support(pose, &-n) - p).dot(n)
+}
+
+/// m: the box slack (f32 rounding of a pose) added to every BVH box so that the box
+/// distance stays a lower bound of the f64 distance.
+const AABB_SLACK: f32 = 1e-5;
+
+/// Best-first search of the obstacle BVH for the obstacle nearest to a link shape (m,
+/// index), pruning anything not nearer than `max`: box distances first, then
+/// `kin::distance` for the leaves left.
 fn nearest_obstacle(
     env: &Environment,
     shape: &dyn Shape,
-    pose: &Pose,
+    convex: &Convex,
+    pose: &Isometry3<f64>,
     max: f64,
 ) -> Option<(f64, usize)> {
     if env.obstacles.is_empty() {
         return None;
     }
-    let aabb = shape.compute_aabb(pose);
+    let aabb = shape.compute_aabb(&to_pose(pose)).loosened(AABB_SLACK);
     let max = max.min(f32::MAX as f64 / 2.0) as f32;
-    let found = env.bvh.find_best(
+    let nearest = std::cell::Cell::new((f64::INFINITY, usize::MAX));
+    env.bvh.find_best(
         max,
         |node, _| aabb_distance(&aabb, &node.aabb()),
         |leaf, _| {
             let (i, place) = &env.leaves[leaf as usize];
-            query::distance(pose, shape, place, env.obstacles[*i].shape.as_ref())
-                .ok()
-                .map(|d| d.distance)
+            let d = distance(convex, pose, &env.convex[*i], place);
+            if d < nearest.get().0 {
+                nearest.set((d, *i));
+            }
+            Some(d as f32)
         },
     );
-    found.map(|(leaf, d)| (d as f64, env.leaves[leaf as usize].0))
+    let (d, i) = nearest.get();
+    (i != usize::MAX).then_some((d, i))
 }
 
 fn aabb_distance(a: &Aabb, b: &Aabb) -> f32 {

@@ -3,6 +3,8 @@
 
 pub mod check;
 pub mod convert;
+pub mod distance;
+pub mod motion;
 pub mod shape;
 
 use crate::model::{LinkId, RobotModel};

@@ -16,10 +16,11 @@
 //!   GA's collision term does.
 
 use super::progressive_ga::{plan_phase_with, GaParams, ReachTask, VsParams};
-use super::rrt_connect::{no_path, path_length, rrt_connect, shortcut, RrtParams};
+use super::rrt_connect::{no_path, path_length, rrt_connect, shortcut, RrtParams, Space};
 use super::{GenerationStat, PlannerKind, Termination};
 use crate::kin;
-use crate::kin::check::{Checker, Environment};
+use crate::kin::check::{Checker, Environment, Moving};
+use crate::kin::motion::MARGIN_EPS;
 use crate::model::{LinkId, RobotModel};
 use nalgebra::{Isometry3, Vector3};
 use rand_chacha::ChaCha8Rng;
@@ -103,12 +104,24 @@ impl SwingQuery<'_> {
 
     /// [`Self::valid`] with another obstacle clearance (m).
     fn valid_within(&self, c: &Q, clearance: f64) -> bool {
+        self.margin_within(c, clearance) > 0.0
+    }
+
+    /// m: how far `c` is from invalid at obstacle clearance `clearance` (> 0: valid; see
+    /// `rrt_connect::Space::margin`).
+    fn margin_within(&self, c: &Q, clearance: f64) -> f64 {
         let q = self.joints(c);
         let poses = kin::forward(self.model, &self.base, &q);
-        let r = self.checker.check_poses(&poses, &q, self.env);
-        r.valid()
-            && r.clearance.is_none_or(|k| k.distance >= clearance)
-            && self.checker.surface_gap(&poses, &self.links, self.env) >= 0.0
+        let moving = Moving::limb(self.model, self.limb);
+        let r = self
+            .checker
+            .check_moving(&poses, &q, self.env, Some(&moving));
+        if !r.valid() {
+            return -1.0;
+        }
+        r.margin
+            .min(r.moving_clearance - clearance + MARGIN_EPS)
+            .min(self.checker.surface_gap(&poses, &self.links, self.env) + MARGIN_EPS)
     }
 
     /// What makes `c` invalid at obstacle clearance `clearance`, in words (empty when it
@@ -178,7 +191,14 @@ impl SwingQuery<'_> {
             .obstacle_clearance(&self.start)
             .min(self.obstacle_clearance(&self.goal));
         let clearance = self.clearance.min(ends - 1e-4).max(0.0);
-        let valid = |c: &Q| self.valid_within(c, clearance);
+        let margin = |c: &Q| self.margin_within(c, clearance);
+        let space = Space {
+            margin: &margin,
+            lever: self.model.limbs[self.limb]
+                .worm
+                .map(|j| self.checker.motion_bound().lever[j]),
+        };
+        let valid = |c: &Q| space.valid(c);
         if !valid(&self.start) {
             return Err("the limb is colliding where it is".into());
         }
@@ -191,9 +211,9 @@ impl SwingQuery<'_> {
         let limb = &self.model.limbs[self.limb];
         let lo: Q = limb.worm.map(|j| self.model.joints[j].lower);
         let hi: Q = limb.worm.map(|j| self.model.joints[j].upper);
-        let path = rrt_connect(self.start, self.goal, (lo, hi), &valid, p, rng, term)
+        let path = rrt_connect(self.start, self.goal, (lo, hi), &space, p, rng, term)
             .ok_or_else(|| no_path(p, term))?;
-        let path = shortcut(path, p.shortcut_iterations, p.resolution, &valid, rng);
+        let path = shortcut(path, p.shortcut_iterations, &space, rng);
         let length = path_length(&path);
         Ok(Replanned {
             path: densify(&path, p.resolution.max(0.01) * 2.0),

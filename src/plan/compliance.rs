@@ -30,6 +30,7 @@
 
 use crate::error::{BadInput, Result};
 use crate::kin::check::KnownObstacle;
+use crate::kin::distance::Convex;
 use crate::model::RobotModel;
 use nalgebra::{Isometry3, Point3, Vector3};
 use serde::Deserialize;
@@ -478,16 +479,12 @@ impl Compliance {
             // Joints upstream of the bar: yaw moves bar 3 (coxa) and everything beyond it.
             let moved_by = 3 - bar;
             for o in obstacles {
+                let shape = Convex::of_parry(o.shape.as_ref());
                 parts.clear();
                 for &i in list {
                     let s = &model.contact_spheres[i];
                     let c = centre(i);
-                    let proj = o.shape.project_point(
-                        &crate::kin::convert::pose_to_glam(&o.pose),
-                        crate::kin::convert::vec_to_glam(&c),
-                        true,
-                    );
-                    let q = crate::kin::convert::vec_to_na(proj.point);
+                    let (q, inside) = shape.project_point(&o.pose, &c);
                     let gap = (c - q).norm() - s.radius;
                     if gap > self.rules.range {
                         continue;
@@ -495,7 +492,7 @@ impl Compliance {
                     let d = (gap * 1e3).max(self.rules.min_distance_mm);
                     let f = d.powf(-a);
                     // n: the way out of the obstacle, the sphere's force direction.
-                    let n = if proj.is_inside { q - c } else { c - q };
+                    let n = if inside { q - c } else { c - q };
                     let n = n.try_normalize(1e-12).unwrap_or_else(Vector3::z);
                     parts.push(n * f);
                     // ∂(d^−a)/∂θ = −a d^(−a−1) ∂d/∂θ, ∂d/∂θ = n·(axis × (c − p)) (mm/rad).

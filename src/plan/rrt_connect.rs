@@ -10,7 +10,11 @@
 //! obstacle collision, the limb keeps `clearance` from every known obstacle, the cup keeps
 //! 5 mm from the steel surfaces (`SURFACE_CLEARANCE`, as Method A) and the centre of mass
 //! stays within the balance margin (ours, SPEC §2). An edge is valid when every
-//! configuration along it at `resolution` is.
+//! configuration along it is clear of collision and keeps `clearance` (SPEC §5.6): its
+//! ends' margins cover the way between them where they exceed half the edge's travel
+//! bound, and configurations in between are checked where they do not, down to
+//! `kin::motion::MOTION_STEP` of travel of any limb point (`kin::motion::lowest`). The
+//! surface margin and the balance line are margins, checked at the configurations.
 
 use super::reach::{self, ReachStage, ReachTask, SURFACE_CLEARANCE};
 use super::step::{LimbPath, Polyline, Settle, Step, SwingPath};
@@ -18,7 +22,8 @@ use super::{
     Next, Param, PlanEvent, Planner, PlannerKind, Problem, Report, Solution, Telemetry, Termination,
 };
 use crate::kin;
-use crate::kin::check::KnownObstacle;
+use crate::kin::check::{KnownObstacle, Moving};
+use crate::kin::motion::{lowest, Seek, MARGIN_EPS};
 use crate::model::RobotModel;
 use crate::plan::param::{declare_params, ABOVE_ZERO};
 use crate::scenario::limits;
@@ -32,7 +37,8 @@ declare_params! {
         max_iterations: usize = 20_000, from 1, to limits::RRT_ITERATIONS;
         /// rad: the largest joint step of one extension.
         step: f64 = 0.1, from ABOVE_ZERO, to 10.0;
-        /// rad: edges are checked at this joint resolution.
+        /// rad: the largest joint step between the waypoints of a path the climb's re-plan
+        /// densifies (edges themselves are checked on their whole way, see the module).
         resolution: f64 = 0.02, from ABOVE_ZERO, to 10.0;
         /// Random shortcut attempts on the found path.
         shortcut_iterations: usize = 200, from 0, to limits::RRT_ITERATIONS;
@@ -49,13 +55,37 @@ fn dist(a: &Q, b: &Q) -> f64 {
     (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0, f64::max)
 }
 
-/// Whether the straight joint-space edge from `a` to `b` is valid at `resolution`.
-pub fn edge_valid(a: &Q, b: &Q, resolution: f64, valid: &dyn Fn(&Q) -> bool) -> bool {
-    let n = (dist(a, b) / resolution.max(1e-6)).ceil().max(1.0) as usize;
-    (1..=n).all(|i| {
-        let u = i as f64 / n as f64;
-        valid(&std::array::from_fn(|k| a[k] + (b[k] - a[k]) * u))
-    })
+/// The space RRT-Connect searches: the moving limb's three joints.
+pub struct Space<'a> {
+    /// m: how far a configuration is from invalid (> 0: valid): a clearance, changing no
+    /// faster than the limb's points move; ≤ 0 for anything else that makes it invalid.
+    pub margin: &'a dyn Fn(&Q) -> f64,
+    /// m per rad of each joint: the farthest a point it moves can be from its axis
+    /// (`kin::motion::MotionBound::lever`).
+    pub lever: Q,
+}
+
+impl Space<'_> {
+    pub fn valid(&self, q: &Q) -> bool {
+        (self.margin)(q) > 0.0
+    }
+
+    /// Whether the straight joint-space edge from `a` to `b` is valid on its whole way.
+    pub fn edge_valid(&self, a: &Q, b: &Q) -> bool {
+        let (ma, mb) = ((self.margin)(a), (self.margin)(b));
+        if ma <= 0.0 || mb <= 0.0 {
+            return false;
+        }
+        let travel: f64 = (0..3).map(|k| (b[k] - a[k]).abs() * self.lever[k]).sum();
+        let found = lowest(
+            ma,
+            mb,
+            Seek::Above(0.0),
+            &|s0, s1| (s1 - s0) * travel,
+            &mut |u| (self.margin)(&std::array::from_fn(|k| a[k] + (b[k] - a[k]) * u)),
+        );
+        found.bound > 0.0
+    }
 }
 
 struct Tree {
@@ -77,7 +107,7 @@ impl Tree {
     }
 
     /// Steps from the nearest node toward `q`; Some(index) of the new node.
-    fn extend(&mut self, q: &Q, p: &RrtParams, valid: &dyn Fn(&Q) -> bool) -> Option<usize> {
+    fn extend(&mut self, q: &Q, p: &RrtParams, space: &Space) -> Option<usize> {
         let i = self.nearest(q);
         let from = self.nodes[i].0;
         let d = dist(&from, q);
@@ -86,7 +116,7 @@ impl Tree {
         } else {
             std::array::from_fn(|k| from[k] + (q[k] - from[k]) * p.step / d)
         };
-        if valid(&to) && edge_valid(&from, &to, p.resolution, valid) {
+        if space.edge_valid(&from, &to) {
             self.nodes.push((to, i));
             Some(self.nodes.len() - 1)
         } else {
@@ -95,9 +125,9 @@ impl Tree {
     }
 
     /// Extends toward `q` until it is reached (Some) or blocked (None).
-    fn connect(&mut self, q: &Q, p: &RrtParams, valid: &dyn Fn(&Q) -> bool) -> Option<usize> {
+    fn connect(&mut self, q: &Q, p: &RrtParams, space: &Space) -> Option<usize> {
         loop {
-            let n = self.extend(q, p, valid)?;
+            let n = self.extend(q, p, space)?;
             if dist(&self.nodes[n].0, q) < 1e-9 {
                 return Some(n);
             }
@@ -120,12 +150,12 @@ pub fn rrt_connect(
     start: Q,
     goal: Q,
     bounds: (Q, Q),
-    valid: &dyn Fn(&Q) -> bool,
+    space: &Space,
     p: &RrtParams,
     rng: &mut ChaCha8Rng,
     term: &Termination,
 ) -> Option<Vec<Q>> {
-    if edge_valid(&start, &goal, p.resolution, valid) {
+    if space.edge_valid(&start, &goal) {
         return Some(vec![start, goal]);
     }
     let mut a = Tree {
@@ -140,9 +170,9 @@ pub fn rrt_connect(
             return None;
         }
         let sample: Q = std::array::from_fn(|k| rng.random_range(bounds.0[k]..=bounds.1[k]));
-        if let Some(n) = a.extend(&sample, p, valid) {
+        if let Some(n) = a.extend(&sample, p, space) {
             let q = a.nodes[n].0;
-            if let Some(m) = b.connect(&q, p, valid) {
+            if let Some(m) = b.connect(&q, p, space) {
                 let (from_a, from_b) = (a.path_to_root(n), b.path_to_root(m));
                 let mut path: Vec<Q> = from_a.into_iter().rev().collect();
                 path.extend(from_b.into_iter().skip(1));
@@ -172,8 +202,7 @@ pub fn no_path(p: &RrtParams, term: &Termination) -> String {
 pub fn shortcut(
     mut path: Vec<Q>,
     iterations: usize,
-    resolution: f64,
-    valid: &dyn Fn(&Q) -> bool,
+    space: &Space,
     rng: &mut ChaCha8Rng,
 ) -> Vec<Q> {
     for _ in 0..iterations {
@@ -182,7 +211,7 @@ pub fn shortcut(
         }
         let i = rng.random_range(0..path.len() - 2);
         let j = rng.random_range(i + 2..path.len());
-        if edge_valid(&path[i], &path[j], resolution, valid) {
+        if space.edge_valid(&path[i], &path[j]) {
             path.drain(i + 1..j);
         }
     }
@@ -276,16 +305,14 @@ impl RrtConnect {
         let task = &self.task;
         let clearance = self.params.clearance;
         let start_face = kin::cup_face(model, &kin::forward(model, &base, &q), limb.cup_link).0;
-        let valid = |c: &Q| -> bool {
+        let moving = Moving::limb(model, task.limb);
+        let margin = |c: &Q| -> f64 {
             let mut qq = q.clone();
             for (&j, v) in limb.worm.iter().zip(c) {
                 qq[j] = *v;
             }
             let poses = kin::forward(model, &base, &qq);
-            let r = checker.check_poses(&poses, &qq, env);
-            if !r.valid() || r.clearance.is_some_and(|c| c.distance < clearance) {
-                return false;
-            }
+            let r = checker.check_moving(&poses, &qq, env, Some(&moving));
             let face = kin::cup_face(model, &poses, limb.cup_link).0;
             let floor_ok = env.planes().iter().all(|(n, pt)| {
                 let h = (face - pt).dot(n);
@@ -294,14 +321,22 @@ impl RrtConnect {
             let balance_ok = task.support.as_ref().is_none_or(|(line, out, limit)| {
                 (kin::center_of_mass(model, &poses) - line[0]).dot(out) <= *limit
             });
-            floor_ok && balance_ok
+            if !(r.valid() && floor_ok && balance_ok) {
+                return -1.0;
+            }
+            // Just at `clearance` is still valid, as before the motion check.
+            r.margin.min(r.moving_clearance - clearance + MARGIN_EPS)
+        };
+        let space = Space {
+            margin: &margin,
+            lever: limb.worm.map(|j| checker.motion_bound().lever[j]),
         };
         let lo: Q = limb.worm.map(|j| model.joints[j].lower);
         let hi: Q = limb.worm.map(|j| model.joints[j].upper);
         let goals: Vec<Q> = self
             .goals(model, &base, &q)
             .into_iter()
-            .filter(|g| valid(g))
+            .filter(|g| space.valid(g))
             .collect();
         let Some(goal) = goals
             .iter()
@@ -311,15 +346,9 @@ impl RrtConnect {
             return Err("no valid goal configuration (leg IK of the target)".into());
         };
         let p = self.params;
-        let path = rrt_connect(start, goal, (lo, hi), &valid, &p, &mut self.rng, term)
+        let path = rrt_connect(start, goal, (lo, hi), &space, &p, &mut self.rng, term)
             .ok_or_else(|| no_path(&p, term))?;
-        Ok(shortcut(
-            path,
-            p.shortcut_iterations,
-            p.resolution,
-            &valid,
-            &mut self.rng,
-        ))
+        Ok(shortcut(path, p.shortcut_iterations, &space, &mut self.rng))
     }
 }
 
@@ -413,17 +442,27 @@ impl Planner for RrtConnect {
 mod tests {
     use super::*;
 
-    /// A unit box with a wall across the middle that leaves a gap near one corner.
-    fn valid(q: &Q) -> bool {
-        !(q[0] > 0.4 && q[0] < 0.6 && q[1] < 0.8)
+    /// A unit box with a wall across the middle that leaves a gap near one corner: the
+    /// margin is the distance (joint space, rad as m) from the wall.
+    fn wall(q: &Q) -> f64 {
+        let dx = (q[0] - 0.6).max(0.4 - q[0]);
+        let dy = q[1] - 0.8;
+        if dx < 0.0 && dy < 0.0 {
+            dx.max(dy)
+        } else {
+            dx.max(0.0).hypot(dy.max(0.0))
+        }
     }
 
     #[test]
     fn rrt_connect_finds_a_valid_path_through_a_gap_and_shortcutting_shortens_it() {
         let p = RrtParams {
             step: 0.05,
-            resolution: 0.01,
             ..RrtParams::default()
+        };
+        let space = Space {
+            margin: &wall,
+            lever: [1.0; 3],
         };
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let (start, goal) = ([0.1, 0.1, 0.5], [0.9, 0.1, 0.5]);
@@ -431,7 +470,7 @@ mod tests {
             start,
             goal,
             ([0.0; 3], [1.0; 3]),
-            &valid,
+            &space,
             &p,
             &mut rng,
             &Termination::default(),
@@ -439,17 +478,33 @@ mod tests {
         .expect("a path exists");
         assert_eq!(path[0], start);
         assert_eq!(*path.last().unwrap(), goal);
-        for w in path.windows(2) {
-            assert!(edge_valid(&w[0], &w[1], 0.01, &valid));
-        }
+        // Every edge clear of the wall, at 1e-4 steps (an independent dense check).
+        let clear = |path: &[Q]| {
+            path.windows(2).all(|w| {
+                (0..=10_000).all(|i| {
+                    let u = i as f64 / 1e4;
+                    wall(&std::array::from_fn(|k| w[0][k] + (w[1][k] - w[0][k]) * u)) > 0.0
+                })
+            })
+        };
+        assert!(clear(&path));
         let before = path_length(&path);
-        let short = shortcut(path, 200, 0.01, &valid, &mut rng);
-        for w in short.windows(2) {
-            assert!(edge_valid(&w[0], &w[1], 0.01, &valid));
-        }
+        let short = shortcut(path, 200, &space, &mut rng);
+        assert!(clear(&short));
         assert!(path_length(&short) <= before);
         // Over the wall (q1 ≥ 0.8) and back: at least 1.4 of travel.
         assert!(path_length(&short) >= 1.4, "{}", path_length(&short));
+    }
+
+    #[test]
+    fn an_edge_whose_ends_are_clear_but_crosses_the_wall_is_refused() {
+        let space = Space {
+            margin: &wall,
+            lever: [1.0; 3],
+        };
+        let (a, b) = ([0.39, 0.1, 0.5], [0.61, 0.1, 0.5]);
+        assert!(space.valid(&a) && space.valid(&b));
+        assert!(!space.edge_valid(&a, &b));
     }
 
     #[test]
@@ -458,13 +513,17 @@ mod tests {
             max_iterations: 2_000,
             ..RrtParams::default()
         };
-        let sealed = |q: &Q| !(q[0] > 0.4 && q[0] < 0.6);
+        let sealed = |q: &Q| (0.4 - q[0]).max(q[0] - 0.6);
+        let space = Space {
+            margin: &sealed,
+            lever: [1.0; 3],
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let r = rrt_connect(
             [0.1; 3],
             [0.9, 0.1, 0.1],
             ([0.0; 3], [1.0; 3]),
-            &sealed,
+            &space,
             &p,
             &mut rng,
             &Termination::default(),

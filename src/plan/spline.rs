@@ -118,6 +118,68 @@ impl CubicSpline {
             .collect()
     }
 
+    /// Per coordinate, how far it travels over [t0, t1] (its total variation, not the gap
+    /// between its ends): exact, summed between the cubic pieces' turning points.
+    pub fn variation(&self, t0: f64, t1: f64) -> Vec<f64> {
+        let (t0, t1) = (
+            t0.clamp(self.t[0], self.duration()),
+            t1.clamp(self.t[0], self.duration()),
+        );
+        let dim = self.y[0].len();
+        let mut out = vec![0.0; dim];
+        if t1 <= t0 {
+            return out;
+        }
+        for i in 0..self.t.len() - 1 {
+            let (a, b) = (self.t[i].max(t0), self.t[i + 1].min(t1));
+            if b <= a {
+                continue;
+            }
+            let h = self.t[i + 1] - self.t[i];
+            for (d, o) in out.iter_mut().enumerate() {
+                let (m0, m1) = (self.m[i][d], self.m[i + 1][d]);
+                let (y0, y1) = (self.y[i][d], self.y[i + 1][d]);
+                let value = |t: f64| {
+                    let (u, v) = ((self.t[i + 1] - t) / h, (t - self.t[i]) / h);
+                    m0 * u * u * u * h * h / 6.0
+                        + m1 * v * v * v * h * h / 6.0
+                        + (y0 - m0 * h * h / 6.0) * u
+                        + (y1 - m1 * h * h / 6.0) * v
+                };
+                // y'(v) = A v² + B v + C in v = (t − t_i)/h.
+                let qa = h * (m1 - m0) / 2.0;
+                let qb = h * m0;
+                let qc = -h * m0 / 2.0 + (y1 - y0) / h - h * (m1 - m0) / 6.0;
+                let mut cuts = vec![a, b];
+                let roots: Vec<f64> = if qa.abs() > 1e-300 {
+                    let disc = qb * qb - 4.0 * qa * qc;
+                    if disc >= 0.0 {
+                        let r = disc.sqrt();
+                        vec![(-qb - r) / (2.0 * qa), (-qb + r) / (2.0 * qa)]
+                    } else {
+                        Vec::new()
+                    }
+                } else if qb.abs() > 1e-300 {
+                    vec![-qc / qb]
+                } else {
+                    Vec::new()
+                };
+                for v in roots {
+                    let t = self.t[i] + v * h;
+                    if t > a && t < b {
+                        cuts.push(t);
+                    }
+                }
+                cuts.sort_by(f64::total_cmp);
+                *o += cuts
+                    .windows(2)
+                    .map(|w| (value(w[1]) - value(w[0])).abs())
+                    .sum::<f64>();
+            }
+        }
+        out
+    }
+
     /// The first derivative at `t` (per second).
     pub fn velocity(&self, t: f64) -> Vec<f64> {
         let dt = 1e-6;
@@ -149,6 +211,29 @@ mod tests {
         for t in [1e-5, 3.0 - 1e-5] {
             assert!(s.velocity(t).iter().all(|v| v.abs() < 1e-3), "{t}");
         }
+    }
+
+    #[test]
+    fn variation_is_the_travel_between_turning_points() {
+        let pts = vec![vec![0.0], vec![1.0], vec![-0.5], vec![2.0]];
+        let s = CubicSpline::clamped(&[0.0, 1.0, 2.5, 3.0], &pts);
+        // Independently: the sum of |Δ| over 200,000 samples (monotone pieces between them).
+        let dense = |t0: f64, t1: f64| {
+            let n = 200_000;
+            (0..n)
+                .map(|k| {
+                    let a = t0 + (t1 - t0) * k as f64 / n as f64;
+                    let b = t0 + (t1 - t0) * (k + 1) as f64 / n as f64;
+                    (s.at(b)[0] - s.at(a)[0]).abs()
+                })
+                .sum::<f64>()
+        };
+        for (t0, t1) in [(0.0, 3.0), (0.3, 2.9), (1.2, 1.4), (2.6, 3.0)] {
+            let v = s.variation(t0, t1)[0];
+            assert!((v - dense(t0, t1)).abs() < 1e-9, "{t0}..{t1}: {v}");
+        }
+        // At least the travel through the knots (1 + 1.5 + 2.5).
+        assert!(s.variation(0.0, 3.0)[0] >= 5.0 - 1e-12);
     }
 
     #[test]

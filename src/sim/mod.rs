@@ -454,8 +454,8 @@ impl Sim {
     }
 
     /// The smallest distance (m) between a robot collider and a present obstacle, with
-    /// the link and the obstacle; `None` when no obstacle is present. Negative distances
-    /// are not reported by parry: touching or penetrating reads 0.
+    /// the link and the obstacle; `None` when no obstacle is present. By `kin::distance`
+    /// (never above the true distance); touching or penetrating reads 0.
     pub fn clearance(&self, model: &RobotModel) -> Option<(f64, usize, usize)> {
         let mut best: Option<(f64, usize, usize)> = None;
         for (oi, o) in self.obstacles.iter().enumerate() {
@@ -468,16 +468,14 @@ impl Sim {
                     }
                     for &rc in self.world.bodies[*h].colliders() {
                         let rc = &self.world.colliders[rc];
-                        if let Ok(d) = rapier3d::parry::query::distance(
-                            rc.position(),
+                        let d = crate::kin::distance::shape_distance(
+                            &pose_to_na(rc.position()),
                             rc.shape(),
-                            oc.position(),
+                            &pose_to_na(oc.position()),
                             oc.shape(),
-                        ) {
-                            let d = d.distance as f64;
-                            if best.is_none_or(|b| d < b.0) {
-                                best = Some((d, li, oi));
-                            }
+                        );
+                        if best.is_none_or(|b| d < b.0) {
+                            best = Some((d, li, oi));
                         }
                     }
                 }

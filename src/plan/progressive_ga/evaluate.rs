@@ -4,13 +4,20 @@
 //! the centre of mass past the balance line or touches a known obstacle, the individual is
 //! *aborted* (the paper's "abortion") and its path ends there. The two GAs differ only in
 //! how they turn an evaluation into a fitness (eq. 4 or eq. 5).
+//!
+//! Obstacles are checked on the whole motion of a step, not only at its pose (SPEC §5.6):
+//! the clearances at the step's two poses cover the way between them when they exceed
+//! half the step's travel bound; where they do not, poses in between are checked down to
+//! `kin::motion::MOTION_STEP` of travel of any robot point (`kin::motion::lowest`). The
+//! surface margin and the balance line are margins, checked at the poses.
 
 use super::{GaParams, ReachTask, VsParams, SURFACE_CLEARANCE};
 use crate::kin;
 use crate::kin::check::KnownObstacle;
+use crate::kin::distance::{distance, Convex};
+use crate::kin::motion::{lowest, MotionBound, Seek};
 use crate::model::RobotModel;
 use nalgebra::{Isometry3, Vector3};
-use parry3d::shape::SharedShape;
 
 /// What walking an individual's path found.
 #[derive(Debug, Clone, PartialEq)]
@@ -72,9 +79,15 @@ pub struct Evaluator<'a> {
     pub start_face: Vector3<f64>,
     /// rad: this phase's step angle ε.
     pub eps: f64,
-    /// The moving limb's links that can touch an obstacle, with their shapes.
-    checked: Vec<(usize, SharedShape, Isometry3<f64>)>,
-    obstacles: Vec<(SharedShape, parry3d::math::Pose)>,
+    /// The moving limb's links that can touch an obstacle: link, shape, shape frame in the
+    /// link frame, bounding radius (m).
+    checked: Vec<(usize, Convex, Isometry3<f64>, f64)>,
+    /// The known obstacles: shape, pose, bounding radius (m).
+    obstacles: Vec<(Convex, Isometry3<f64>, f64)>,
+    /// m per rad of each active joint: the farthest a point it moves can be from its axis.
+    lever: [f64; 3],
+    /// m: the limb's obstacle clearance where it starts (a lower bound).
+    start_clearance: f64,
     /// Some(m): measure the collision amount within this clearance (eq. 5); None: only
     /// whether a link touches an obstacle.
     clearance: Option<f64>,
@@ -116,15 +129,18 @@ impl<'a> Evaluator<'a> {
             })
             .flat_map(|(li, l)| {
                 l.collision.iter().map(move |s| {
+                    let c = Convex::of(&s.kind);
                     (
                         li,
-                        kin::shape::shape_of(&s.kind),
+                        c,
                         s.origin * kin::shape::shape_frame(&s.kind),
+                        c.bounding_radius(),
                     )
                 })
             })
             .collect();
-        Evaluator {
+        let bound = MotionBound::new(model);
+        let mut e = Evaluator {
             model,
             task,
             base: *base,
@@ -137,11 +153,49 @@ impl<'a> Evaluator<'a> {
             checked,
             obstacles: obstacles
                 .iter()
-                .map(|o| (o.shape.clone(), kin::convert::pose_to_glam(&o.pose)))
+                .map(|o| {
+                    let c = Convex::of_parry(o.shape.as_ref());
+                    (c, o.pose, c.bounding_radius())
+                })
                 .collect(),
+            lever: limb.worm.map(|j| bound.lever[j]),
+            start_clearance: 0.0,
             clearance,
             evaluations: 0,
+        };
+        let poses = kin::forward(model, base, &e.q);
+        e.start_clearance = e.obstacle_clearance(&poses, f64::INFINITY, &mut 0.0);
+        e
+    }
+
+    /// m: a lower bound on the moving limb's clearance to the known obstacles at `poses`,
+    /// exact for every link–obstacle pair whose bounding balls come within `exact` (else
+    /// their gap); adds to `collision` how far each pair is inside the eq. 5 clearance.
+    fn obstacle_clearance(&self, poses: &[Isometry3<f64>], exact: f64, collision: &mut f64) -> f64 {
+        let within = self.clearance.unwrap_or(0.0);
+        let mut best = f64::INFINITY;
+        for (li, shape, local, r) in &self.checked {
+            let pose = poses[*li] * local;
+            for (os, op, or) in &self.obstacles {
+                let balls = (pose.translation.vector - op.translation.vector).norm() - r - or;
+                let d = if balls >= exact.max(within) {
+                    balls
+                } else {
+                    distance(shape, &pose, os, op)
+                };
+                *collision += (within - d).max(0.0);
+                best = best.min(d);
+            }
         }
+        best
+    }
+
+    /// The limb's poses with its active joints at `a` (rad).
+    fn poses_at(&mut self, a: &[f64; 3]) -> Vec<Isometry3<f64>> {
+        for (k, &j) in self.worm.iter().enumerate() {
+            self.q[j] = a[k];
+        }
+        kin::forward(self.model, &self.base, &self.q)
     }
 
     /// m from the start to the target.
@@ -170,6 +224,7 @@ impl<'a> Evaluator<'a> {
         let floor_of = |n: &Vector3<f64>, pt: &Vector3<f64>| {
             SURFACE_CLEARANCE.min((start_face - pt).dot(n) - 1e-4)
         };
+        let mut last_clearance = self.start_clearance;
         for (step, s) in genes.chunks(3).enumerate() {
             let mut next = cur;
             let mut inside = true;
@@ -197,37 +252,36 @@ impl<'a> Evaluator<'a> {
                 abort |= (kin::center_of_mass(model, &poses) - line[0]).dot(out) > *limit;
             }
             if !abort {
-                'links: for (li, shape, local) in &self.checked {
-                    let pose = kin::convert::pose_to_glam(&(poses[*li] * local));
-                    for (os, op) in &self.obstacles {
-                        match self.clearance {
-                            None => {
-                                if parry3d::query::intersection_test(
-                                    &pose,
-                                    shape.as_ref(),
-                                    op,
-                                    os.as_ref(),
-                                )
-                                .is_ok_and(|i| i.intersecting)
-                                {
-                                    abort = true;
-                                    break 'links;
-                                }
-                            }
-                            Some(c) => {
-                                if let Ok(d) =
-                                    parry3d::query::distance(&pose, shape.as_ref(), op, os.as_ref())
-                                {
-                                    let d = d.distance as f64;
-                                    e.collision += (c - d).max(0.0);
-                                    if d <= 0.0 {
-                                        abort = true;
-                                    }
-                                }
-                            }
-                        }
+                // The step's travel bound (m): no point of the limb moves farther.
+                let travel: f64 = (0..3)
+                    .map(|k| (next[k] - cur[k]).abs() * self.lever[k])
+                    .sum();
+                let mut collision = 0.0;
+                let here = self.obstacle_clearance(&poses, travel, &mut collision);
+                if self.clearance.is_some() {
+                    e.collision += collision;
+                }
+                abort = here <= 0.0;
+                // The way from the last pose (unchecked from a start already in contact).
+                if !abort && (step > 0 || self.start_clearance > 0.0) {
+                    let (from, to) = (cur, next);
+                    let found = lowest(
+                        last_clearance,
+                        here,
+                        Seek::Above(0.0),
+                        &|s0, s1| (s1 - s0) * travel,
+                        &mut |s| {
+                            let mid = std::array::from_fn(|k| from[k] + (to[k] - from[k]) * s);
+                            let p = self.poses_at(&mid);
+                            self.obstacle_clearance(&p, travel, &mut 0.0)
+                        },
+                    );
+                    abort = found.bound <= 0.0;
+                    for (k, &j) in self.worm.iter().enumerate() {
+                        self.q[j] = next[k];
                     }
                 }
+                last_clearance = here;
             }
             if abort {
                 e.aborted_at = Some(step);

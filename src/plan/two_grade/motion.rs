@@ -7,8 +7,9 @@ use super::first_grade::{clearance_links, hold, MoveProblem};
 use super::objective::Objective;
 use super::params::TwoGradeParams;
 use crate::kin;
-use crate::kin::check::KnownObstacle;
-use crate::kin::convert::{pose_to_glam, vec_to_glam};
+use crate::kin::check::{KnownObstacle, Moving};
+use crate::kin::distance::Convex;
+use crate::kin::motion::{lowest, MotionBound, Seek, MARGIN_EPS};
 use crate::model::RobotModel;
 use crate::plan::spline::CubicSpline;
 use crate::plan::step::Blend;
@@ -120,6 +121,8 @@ impl MoveProblem<'_> {
         let links = clearance_links(self.model, self.limb);
         let mut q = o.q.clone();
         let mut cup_path = Vec::new();
+        // Per sample: its time and margin (m) for the check of the way between samples.
+        let mut marks: Vec<(f64, f64)> = Vec::new();
         let steps = (spline.duration() / p.check_dt).ceil() as usize;
         for i in 0..=steps {
             let t = spline.duration() * i as f64 / steps.max(1) as f64;
@@ -155,6 +158,34 @@ impl MoveProblem<'_> {
                     "a holding cup would carry {peel:.2} N·m at t = {t:.2} s"
                 ));
             }
+            marks.push((t, self.path_margin(p, &o.base, &q)));
+        }
+        // And on the way between the samples (SPEC §5.6, `kin::motion`).
+        for w in marks.windows(2) {
+            let ((t0, m0), (t1, m1)) = (w[0], w[1]);
+            let at = |s: f64| t0 + (t1 - t0) * s;
+            let mut qm = o.q.clone();
+            let found = lowest(
+                m0,
+                m1,
+                Seek::Above(-MARGIN_EPS),
+                &|s0, s1| {
+                    let travel = spline.variation(at(s0), at(s1));
+                    self.checker.motion_bound().joints(&limb.worm, &travel)
+                },
+                &mut |s| {
+                    for (&j, v) in limb.worm.iter().zip(spline.at(at(s))) {
+                        qm[j] = v;
+                    }
+                    self.path_margin(p, &o.base, &qm)
+                },
+            );
+            if found.bound <= -MARGIN_EPS {
+                return Err(format!(
+                    "the path comes within {:.1} mm of the obstacles or a surface between t = {t0:.2} and {t1:.2} s",
+                    (p.threat_clearance + found.bound).max(0.0) * 1e3
+                ));
+            }
         }
         let mut objective = o.clone();
         let end = spline.at(spline.duration());
@@ -169,6 +200,21 @@ impl MoveProblem<'_> {
             wall_ankle: kin::ankle_over_face(self.model, &self.target, &self.normal),
             normal: self.normal,
         })
+    }
+}
+
+impl MoveProblem<'_> {
+    /// m: how far the path's pose with the body at `base` and joints `q` is from being
+    /// refused for contact: the moving limb's obstacle clearance less `threat_clearance`,
+    /// its surface gap, half its self gap; −∞ past a joint limit
+    /// (`kin::check::Report::margin`).
+    fn path_margin(&self, p: &TwoGradeParams, base: &Isometry3<f64>, q: &[f64]) -> f64 {
+        let poses = kin::forward(self.model, base, q);
+        let moving = Moving::limb(self.model, self.limb);
+        let r = self
+            .checker
+            .check_moving(&poses, q, self.env, Some(&moving));
+        r.margin.min(r.moving_clearance - p.threat_clearance)
     }
 }
 
@@ -190,11 +236,9 @@ pub fn limb_clearance(
         {
             continue;
         }
-        let c = vec_to_glam(&(poses[s.link] * Point3::from(s.center)).coords);
+        let c = (poses[s.link] * Point3::from(s.center)).coords;
         for o in obstacles {
-            let pr = o.shape.project_point(&pose_to_glam(&o.pose), c, true);
-            let d = (pr.point - c).length() as f64;
-            let gap = if pr.is_inside { -d } else { d } - s.radius;
+            let gap = Convex::of_parry(o.shape.as_ref()).point_distance(&o.pose, &c) - s.radius;
             best = best.min(gap);
         }
     }
@@ -202,7 +246,9 @@ pub fn limb_clearance(
 }
 
 /// Smallest sphere clearance of `limb` along `spline` from time `s` to its end, with the
-/// body at `base` and the other joints at `q`.
+/// body at `base` and the other joints at `q`: a lower bound on the whole way (within
+/// `kin::motion::MOTION_STEP / 2` of the lowest), from `PATH_SAMPLES` samples and more
+/// where they do not cover the way between them (`kin::motion::lowest`).
 pub fn path_clearance(
     model: &RobotModel,
     base: &Isometry3<f64>,
@@ -213,17 +259,32 @@ pub fn path_clearance(
     obstacles: &[KnownObstacle],
 ) -> f64 {
     let worm = model.limbs[limb].worm;
+    let bound = MotionBound::new(model);
     let mut q = q.to_vec();
     let dur = spline.duration();
     let n = PATH_SAMPLES;
-    let mut best = f64::INFINITY;
-    for i in 0..=n {
-        let t = s + (dur - s) * i as f64 / n as f64;
+    let time = |i: f64| s + (dur - s) * i / n as f64;
+    let mut clearance_at = |t: f64| {
         let v = spline.at(t);
         for k in 0..3 {
             q[worm[k]] = v[k];
         }
-        best = best.min(limb_clearance(model, base, &q, limb, obstacles));
+        limb_clearance(model, base, &q, limb, obstacles)
+    };
+    let samples: Vec<f64> = (0..=n).map(|i| clearance_at(time(i as f64))).collect();
+    let least = samples.iter().copied().fold(f64::INFINITY, f64::min);
+    let mut best = least;
+    for i in 0..n {
+        let (t0, t1) = (time(i as f64), time(i as f64 + 1.0));
+        let at = |u: f64| t0 + (t1 - t0) * u;
+        let found = lowest(
+            samples[i],
+            samples[i + 1],
+            Seek::Lowest(best),
+            &|u0, u1| bound.joints(&worm, &spline.variation(at(u0), at(u1))),
+            &mut |u| clearance_at(at(u)),
+        );
+        best = best.min(found.bound);
     }
     best
 }
