@@ -374,3 +374,73 @@ fn rrt_paths_on_reach_dynamic_keep_their_clearance_on_a_dense_resampling() {
         );
     }
 }
+
+#[test]
+fn no_robot_point_travels_farther_than_the_motion_bound() {
+    use rand::Rng;
+    let (_, m, base, q) = load("worlds/stand.toml");
+    let bound = trilimb::kin::motion::MotionBound::new(&m);
+    let mut rng = ChaCha8Rng::seed_from_u64(7200);
+    let mut tightest: f64 = 0.0;
+    for _ in 0..20 {
+        let qb: Vec<f64> = m
+            .joints
+            .iter()
+            .zip(&q)
+            .map(|(j, v)| (v + rng.random_range(-0.3..0.3)).clamp(j.lower, j.upper))
+            .collect();
+        let bb = Isometry3::from_parts(
+            nalgebra::Translation3::from(
+                base.translation.vector
+                    + Vector3::new(0.01, -0.02, 0.005) * rng.random_range(0.0..1.0),
+            ),
+            base.rotation
+                * nalgebra::UnitQuaternion::from_euler_angles(
+                    0.0,
+                    0.05,
+                    rng.random_range(-0.2..0.2),
+                ),
+        );
+        let d = bound.straight((&base, &q), (&bb, &qb));
+        // Path length of every surface point of every link shape, by 200 chords (a lower
+        // bound of each point's path length).
+        let n = 200;
+        let mut longest: f64 = 0.0;
+        let mut prev: Option<Vec<Isometry3<f64>>> = None;
+        let mut travelled: Vec<f64> = Vec::new();
+        for i in 0..=n {
+            let s = i as f64 / n as f64;
+            let qs: Vec<f64> = q.iter().zip(&qb).map(|(a, b)| a + (b - a) * s).collect();
+            let poses = kin::forward(&m, &base.lerp_slerp(&bb, s), &qs);
+            if let Some(p0) = &prev {
+                let mut k = 0;
+                for (li, l) in m.links.iter().enumerate() {
+                    for sh in &l.collision {
+                        for (pt, _) in surface_points(&sh.kind) {
+                            let a = p0[li] * sh.origin * Point3::from(pt);
+                            let b = poses[li] * sh.origin * Point3::from(pt);
+                            if travelled.len() <= k {
+                                travelled.push(0.0);
+                            }
+                            travelled[k] += (b - a).norm();
+                            k += 1;
+                        }
+                    }
+                }
+            }
+            prev = Some(poses);
+        }
+        for t in travelled {
+            longest = longest.max(t);
+        }
+        assert!(
+            longest <= d,
+            "a point travels {longest} m, the bound says {d} m"
+        );
+        tightest = tightest.max(longest / d);
+    }
+    eprintln!(
+        "the farthest-travelling point goes up to {:.0}% of the bound",
+        tightest * 100.0
+    );
+}

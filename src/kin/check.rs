@@ -158,8 +158,9 @@ pub struct Report {
     /// (link, obstacle) pairs in contact.
     pub obstacle_collisions: Vec<(LinkId, usize)>,
     pub clearance: Option<Clearance>,
-    /// m: the nearest obstacle to the moving links (every link unless checked with
-    /// [`Checker::check_moving`]); infinite without obstacles.
+    /// m: the nearest obstacle to the links checked (every link unless checked with
+    /// [`Checker::check_moving`]; then the same as `clearance`); infinite without
+    /// obstacles.
     pub moving_clearance: f64,
     /// m: how far the moving links are from any contact, at most as much as a robot point
     /// has to move to make one: the least of their obstacle clearance, their (non-cup)
@@ -274,7 +275,9 @@ impl<'m> Checker<'m> {
         self.check_moving(poses, q, env, None)
     }
 
-    /// [`Checker::check_poses`], with the margin of the `moving` links only (all: None).
+    /// [`Checker::check_poses`] of the `moving` links only (all: None): the links that do
+    /// not move are not checked against surfaces and obstacles, nor two limbs that do not
+    /// move against each other (a motion leaves them as its caller's start pose has them).
     pub fn check_moving(
         &self,
         poses: &[Isometry3<f64>],
@@ -302,30 +305,26 @@ impl<'m> Checker<'m> {
         r.moving_clearance = f64::INFINITY;
         let mut best: Option<Clearance> = None;
         for (link, shapes) in self.shapes.iter().enumerate() {
+            if !moves(link) {
+                continue;
+            }
             for (shape, convex, local) in shapes {
                 let pose = poses[link] * local;
                 if !self.cups.contains(&link) {
                     for (n, p) in &env.planes {
                         let height = plane_height(convex, &pose, n, p);
-                        if moves(link) {
-                            surface_gap = surface_gap.min(height);
-                        }
+                        surface_gap = surface_gap.min(height);
                         if height < 0.0 && !r.surface_collisions.contains(&link) {
                             r.surface_collisions.push(link);
                         }
                     }
                 }
-                let mut max = best.map(|b| b.distance).unwrap_or(f64::MAX);
-                if moves(link) {
-                    max = max.max(r.moving_clearance.min(f64::MAX));
-                }
+                let max = best.map(|b| b.distance).unwrap_or(f64::MAX);
                 if let Some(c) = nearest_obstacle(env, shape.as_ref(), convex, &pose, max) {
                     if c.0 <= 0.0 && !r.obstacle_collisions.contains(&(link, c.1)) {
                         r.obstacle_collisions.push((link, c.1));
                     }
-                    if moves(link) {
-                        r.moving_clearance = r.moving_clearance.min(c.0);
-                    }
+                    r.moving_clearance = r.moving_clearance.min(c.0);
                     if best.is_none_or(|b| c.0 < b.distance) {
                         best = Some(Clearance {
                             distance: c.0,
@@ -347,7 +346,7 @@ impl<'m> Checker<'m> {
 
     /// m: a lower bound on the smallest gap between contact spheres of different limbs,
     /// one of which moves (the box gap of two limbs' sphere bounds where those are
-    /// apart); pushes the pairs of limbs whose spheres overlap.
+    /// apart); pushes those pairs of limbs whose spheres overlap.
     fn self_gap(
         &self,
         poses: &[Isometry3<f64>],
@@ -373,12 +372,12 @@ impl<'m> Checker<'m> {
         let mut gap = f64::INFINITY;
         for a in 0..nl {
             for b in a + 1..nl {
-                let counts = limb_moves[a] || limb_moves[b];
+                if !(limb_moves[a] || limb_moves[b]) {
+                    continue;
+                }
                 let apart = (lo[a] - hi[b]).sup(&(lo[b] - hi[a])).sup(&Vector3::zeros());
                 if apart.norm() > 0.0 {
-                    if counts {
-                        gap = gap.min(apart.norm());
-                    }
+                    gap = gap.min(apart.norm());
                     continue;
                 }
                 let mut pair = f64::INFINITY;
@@ -391,9 +390,7 @@ impl<'m> Checker<'m> {
                 if pair < 0.0 {
                     hits.push((a, b));
                 }
-                if counts {
-                    gap = gap.min(pair);
-                }
+                gap = gap.min(pair);
             }
         }
         gap
@@ -442,11 +439,15 @@ impl<'m> Checker<'m> {
             self.check_moving(&poses, &q, env, Some(&moving))
         };
         let (ra, rb) = (at(0.0), at(1.0));
+        let full = |base: &Isometry3<f64>, q: &[f64]| self.check(base, q, env);
+        if !full(a.0, a.1).valid() {
+            return Err(Box::new((0.0, full(a.0, a.1))));
+        }
         if !ra.valid() {
             return Err(Box::new((0.0, ra)));
         }
         // A failing last pose: the walk still looks for an earlier failure.
-        let mb = if rb.valid() {
+        let mb = if rb.valid() && full(b.0, b.1).valid() {
             rb.margin
         } else {
             f64::NEG_INFINITY

@@ -20,7 +20,8 @@
 //! displacement), where clearance at the samples above the requirement plus 0.5 mm
 //! suffices; a motion that cannot be shown clear at that spacing is refused, although it
 //! may pass within 0.5 mm without touching. Only next to the motion's first and last pose
-//! it refines further, so a limb that starts close to an obstacle can still move away.
+//! it refines further (to 1 µm), so a limb that starts close to an obstacle can still
+//! move away.
 //! Far from obstacles a step costs no extra check; near one, about D / MOTION_STEP.
 
 use crate::model::RobotModel;
@@ -35,6 +36,11 @@ pub const MOTION_STEP: f64 = 1e-3;
 /// m: a margin this small still counts as clear (a pose exactly at its required
 /// clearance is valid); far below any clearance that matters.
 pub const MARGIN_EPS: f64 = 1e-9;
+
+/// Next to a motion's first and last pose samples go down to this fraction of
+/// [`MOTION_STEP`] (1 µm), so a limb that starts or ends within 0.5 mm of an obstacle can
+/// still move away or arrive along a way that does not touch it.
+const END_REFINEMENT: f64 = 1.0 / 1024.0;
 
 /// Deepest refinement (halvings of a motion's parameter) [`lowest`] makes; 2^-40 of a
 /// motion is far below any displacement that matters.
@@ -183,7 +189,12 @@ pub fn lowest(
         // that a limb that starts (or is to end) close to an obstacle can move away (or
         // get there) along a way that does not touch it.
         let at_an_end = s0 == 0.0 || s1 == 1.0;
-        if (l <= MOTION_STEP && !at_an_end) || depth >= MAX_DEPTH {
+        let finest = if at_an_end {
+            MOTION_STEP * END_REFINEMENT
+        } else {
+            MOTION_STEP
+        };
+        if l <= finest || depth >= MAX_DEPTH {
             out.bound = out.bound.min(bound);
             if matches!(seek, Seek::Above(_)) {
                 // Samples this close and still not clear: refused here.

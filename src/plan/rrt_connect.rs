@@ -23,7 +23,7 @@ use super::{
 };
 use crate::kin;
 use crate::kin::check::{KnownObstacle, Moving};
-use crate::kin::motion::{lowest, Seek, MARGIN_EPS};
+use crate::kin::motion::{lowest, Seek, MARGIN_EPS, MOTION_STEP};
 use crate::model::RobotModel;
 use crate::plan::param::{declare_params, ABOVE_ZERO};
 use crate::scenario::limits;
@@ -70,21 +70,29 @@ impl Space<'_> {
         (self.margin)(q) > 0.0
     }
 
-    /// Whether the straight joint-space edge from `a` to `b` is valid on its whole way.
+    /// Whether the straight joint-space edge from `a` to `b` is valid on its whole way: `b`
+    /// valid, and the margin above 0 all along, or, from an `a` already inside the required
+    /// clearance (where the limb was when an obstacle appeared), never more than half of
+    /// `MOTION_STEP` below `a`'s own.
     pub fn edge_valid(&self, a: &Q, b: &Q) -> bool {
         let (ma, mb) = ((self.margin)(a), (self.margin)(b));
-        if ma <= 0.0 || mb <= 0.0 {
+        if mb <= 0.0 || ma == f64::NEG_INFINITY {
             return false;
         }
+        let floor = if ma > 0.0 {
+            0.0
+        } else {
+            ma - MOTION_STEP / 2.0
+        };
         let travel: f64 = (0..3).map(|k| (b[k] - a[k]).abs() * self.lever[k]).sum();
         let found = lowest(
             ma,
             mb,
-            Seek::Above(0.0),
+            Seek::Above(floor),
             &|s0, s1| (s1 - s0) * travel,
             &mut |u| (self.margin)(&std::array::from_fn(|k| a[k] + (b[k] - a[k]) * u)),
         );
-        found.bound > 0.0
+        found.bound > floor
     }
 }
 
