@@ -138,6 +138,10 @@ pub fn variant(sc: &Scenario, key: &str, value: f64) -> Result<Scenario, String>
     let mut out =
         Scenario::parse(&sc.path, text).map_err(|e| format!("--vary {key}={value}: {e}"))?;
     out.name = format!("{}@{key}={value}", sc.name);
+    // What the command line set over the file (`--planner`, `--external`) holds for every
+    // value: the text re-parsed above does not have it.
+    out.task.planner = sc.task.planner.clone();
+    out.task.external = sc.task.external.clone();
     Ok(out)
 }
 

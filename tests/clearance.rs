@@ -1,13 +1,15 @@
-//! The bench's clearance against an independent computation: parry distances between the
-//! posed collision shapes of the robot (the model's shapes at the snapshot's link poses)
-//! and each present obstacle (its scenario shape at the snapshot's obstacle pose), at
-//! every control tick, for every obstacle shape, fixed and moving.
+//! The bench's clearance against an independent computation: the oracle of
+//! `tests/oracle` (closed-form point distances and a branch-and-bound over a surface,
+//! sharing no code with `kin::distance` or parry), between the posed collision shapes of
+//! the robot (the model's shapes at the snapshot's link poses) and each present obstacle
+//! (its scenario shape at the snapshot's obstacle pose), at every 4th control tick, for every
+//! obstacle shape, fixed and moving.
 
-use nalgebra::{Isometry3, Vector3};
+use nalgebra::Vector3;
 use std::path::Path;
-use trilimb::kin::convert::pose_to_glam;
-use trilimb::kin::shape::{shape_frame, shape_of};
 use trilimb::model::{RobotModel, ShapeKind};
+
+mod oracle;
 use trilimb::run::{run_observed, Event, RunObserver, RunOptions, Snapshot, WorldInfo};
 use trilimb::scenario::{ObstacleShape, ObstacleSpec, Scenario};
 use trilimb::verdict::{Metrics, Verdict};
@@ -35,95 +37,150 @@ fn obstacle_kind(s: &ObstacleSpec) -> ShapeKind {
     }
 }
 
-/// Records, every tick with an obstacle present, the bench's clearance and the
-/// independent one.
+/// m: the radius of a ball about the shape's origin that holds it.
+fn bounding_radius(k: &ShapeKind) -> f64 {
+    match k {
+        ShapeKind::Sphere { radius } => *radius,
+        ShapeKind::Capsule { radius, length } => radius + length / 2.0,
+        ShapeKind::Box { half } => half.norm(),
+        ShapeKind::Cylinder { radius, length } => radius.hypot(length / 2.0),
+    }
+}
+
+/// Records, every 4th control tick with an obstacle present, the bench's clearance and the oracle's
+/// interval for it.
 struct Compare {
-    pairs: Vec<(f64, f64, f64)>,
+    pairs: Vec<(f64, f64, (f64, f64))>,
+    ticks: u64,
 }
 
 impl RunObserver for Compare {
     fn start(&mut self, _: &RobotModel, _: &Scenario, _: &WorldInfo, _: &Snapshot, _: u64) {}
     fn tick(&mut self, model: &RobotModel, s: &Snapshot) {
-        let mut best = f64::INFINITY;
+        // Every 4th control tick (the oracle costs milliseconds a pair near a flat face).
+        self.ticks += 1;
+        if !self.ticks.is_multiple_of(4) {
+            return;
+        }
+        // Every (link shape, obstacle) pair, nearest bounding balls first. A pair whose
+        // bounding balls are farther apart than the nearest distance found so far cannot
+        // hold the minimum, so the oracle skips it: the interval [min lo, min hi] over the
+        // pairs it runs on still holds the true minimum (the skipped pairs' distances are
+        // at least that far).
+        let mut pairs = Vec::new();
         for o in s.obstacles.iter().filter(|o| o.present) {
             let kind = obstacle_kind(&o.spec);
-            let oshape = shape_of(&kind);
-            let opose = pose_to_glam(&(o.pose * shape_frame(&kind)));
             for (li, link) in model.links.iter().enumerate() {
                 for c in &link.collision {
-                    let pose: Isometry3<f64> = s.link_poses[li] * c.origin * shape_frame(&c.kind);
-                    let d = parry3d::query::distance(
-                        &pose_to_glam(&pose),
-                        shape_of(&c.kind).as_ref(),
-                        &opose,
-                        oshape.as_ref(),
-                    )
-                    .unwrap()
-                    .distance as f64;
-                    best = best.min(d);
+                    let pose = s.link_poses[li] * c.origin;
+                    let apart = (pose.translation.vector - o.pose.translation.vector).norm()
+                        - bounding_radius(&c.kind)
+                        - bounding_radius(&kind);
+                    pairs.push((apart, c.kind.clone(), pose, kind.clone(), o.pose));
                 }
             }
         }
-        if best.is_finite() {
+        pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (mut lo, mut hi) = (f64::INFINITY, f64::INFINITY);
+        for (apart, a, pa, b, pb) in &pairs {
+            if *apart >= hi {
+                break;
+            }
+            let (l, h) = oracle::oracle(a, pa, b, pb, 1e-6, 200_000);
+            lo = lo.min(l);
+            hi = hi.min(h);
+        }
+        if hi.is_finite() {
             let bench = s.clearance.map(|c| c.distance).unwrap_or(f64::NAN);
-            self.pairs.push((s.time, bench, best));
+            self.pairs.push((s.time, bench, (lo, hi)));
         }
     }
     fn event(&mut self, _: &Event) {}
     fn finish(&mut self, _: &Verdict, _: &Metrics, _: f64) {}
 }
 
-/// The largest |bench − independent| clearance (m) over a run of `text` as a scenario.
-fn worst_disagreement(text: &str) -> (f64, usize) {
+/// m: the most the bench's clearance is above the oracle's interval, the most it is
+/// below, and the ticks compared, over a run of `text` as a scenario.
+fn worst_disagreement(text: &str) -> (f64, f64, usize) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/clearance_check.toml");
     let sc = Scenario::parse(&path, text.to_string()).expect("scenario");
     let model = RobotModel::load(&sc.model_path).unwrap();
-    let mut obs = Compare { pairs: Vec::new() };
+    let mut obs = Compare {
+        pairs: Vec::new(),
+        ticks: 0,
+    };
     run_observed(&model, &sc, &RunOptions::default(), &mut obs);
-    let worst = obs
+    let above = obs
         .pairs
         .iter()
-        .map(|(_, a, b)| (a - b).abs())
+        .map(|(_, b, (_, hi))| b - hi)
         .fold(0.0, f64::max);
-    (worst, obs.pairs.len())
+    let below = obs
+        .pairs
+        .iter()
+        .map(|(_, b, (lo, _))| lo - b)
+        .fold(0.0, f64::max);
+    (above, below, obs.pairs.len())
 }
 
-#[test]
-fn the_benchs_clearance_matches_the_posed_shapes_for_every_shape_fixed_and_moving() {
+/// The bench's clearance against the oracle on a 12 s `climb_wall_moving_obstacle` with
+/// the obstacle `shape` (TOML lines), fixed and moving.
+fn matches_the_oracle(shape: &str) {
     let base = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/climb_wall_moving_obstacle.toml"),
     )
     .unwrap();
     let cut = base.find("[[obstacle]]").unwrap();
     let end = base.find("[criteria]").unwrap();
-    let shapes = [
-        "shape = \"sphere\"\nradius = 0.03",
-        "shape = \"box\"\nsize = [0.06, 0.03, 0.04]",
-        "shape = \"capsule\"\nradius = 0.015\nlength = 0.06",
-        "shape = \"cylinder\"\nradius = 0.02\nlength = 0.05",
-    ];
-    for shape in shapes {
-        for moving in [false, true] {
-            let path = if moving {
-                "path = [{ t = 0.0, xyz = [0.16, 0.12, 0.23] }, { t = 6.0, xyz = [0.16, -0.24, 0.23] }]\n"
-            } else {
-                ""
-            };
-            let obstacle = format!(
-                "[[obstacle]]\nname = \"o\"\n{shape}\nrpy_deg = [20.0, 70.0, 10.0]\nspawn = 3.0\nxyz = [0.16, 0.12, 0.23]\n{path}\n"
-            );
-            let text = format!("{}{obstacle}{}", &base[..cut], &base[end..])
-                .replace("duration = 40.0", "duration = 12.0");
-            let (worst, n) = worst_disagreement(&text);
-            assert!(
-                n > 500,
-                "{shape} moving {moving}: only {n} ticks with the obstacle"
-            );
-            assert!(
-                worst < 1e-4,
-                "{shape} moving {moving}: bench and posed shapes differ by {:.3} mm",
-                worst * 1e3
-            );
-        }
+    for moving in [false, true] {
+        let path = if moving {
+            "path = [{ t = 0.0, xyz = [0.16, 0.12, 0.23] }, { t = 6.0, xyz = [0.16, -0.24, 0.23] }]\n"
+        } else {
+            ""
+        };
+        let obstacle = format!(
+            "[[obstacle]]\nname = \"o\"\n{shape}\nrpy_deg = [20.0, 70.0, 10.0]\nspawn = 3.0\nxyz = [0.16, 0.12, 0.23]\n{path}\n"
+        );
+        let text = format!("{}{obstacle}{}", &base[..cut], &base[end..])
+            .replace("duration = 40.0", "duration = 12.0");
+        let (above, below, n) = worst_disagreement(&text);
+        assert!(
+            n > 125,
+            "{shape} moving {moving}: only {n} sampled ticks with the obstacle"
+        );
+        // Never above the true distance, nor below it, beyond what the physics' f32
+        // collider poses and the snapshot's link poses differ by (1.4 µm measured at
+        // most; parry's capsule distances were off by millimetres here).
+        eprintln!(
+            "{shape} moving {moving}: {:.4} mm above, {:.4} mm below the oracle",
+            above * 1e3,
+            below * 1e3
+        );
+        assert!(
+            above < 1e-5 && below < 1e-5,
+            "{shape} moving {moving}: the bench reads up to {:.4} mm above and {:.4} mm below the oracle",
+            above * 1e3,
+            below * 1e3
+        );
     }
+}
+
+#[test]
+fn the_benchs_clearance_to_a_sphere_matches_the_oracle_fixed_and_moving() {
+    matches_the_oracle("shape = \"sphere\"\nradius = 0.03");
+}
+
+#[test]
+fn the_benchs_clearance_to_a_box_matches_the_oracle_fixed_and_moving() {
+    matches_the_oracle("shape = \"box\"\nsize = [0.06, 0.03, 0.04]");
+}
+
+#[test]
+fn the_benchs_clearance_to_a_capsule_matches_the_oracle_fixed_and_moving() {
+    matches_the_oracle("shape = \"capsule\"\nradius = 0.015\nlength = 0.06");
+}
+
+#[test]
+fn the_benchs_clearance_to_a_cylinder_matches_the_oracle_fixed_and_moving() {
+    matches_the_oracle("shape = \"cylinder\"\nradius = 0.02\nlength = 0.05");
 }

@@ -57,8 +57,9 @@ fn a_slower_computer_decides_later_about_the_same_sudden_obstacle() {
         goal(&slow)
     );
     assert!(fast.verdict.passed() && slow.verdict.passed());
-    // 100 times slower, the phases no longer fit in the run: the task fails.
-    let slower = reach_dynamic(PlanningClock::Modelled, 100.0);
+    // 200 times slower, the phases no longer fit in the run: the task fails (at 100x the
+    // cup gets there at 23.0 s of the run's 24 s).
+    let slower = reach_dynamic(PlanningClock::Modelled, 200.0);
     assert!(!slower.verdict.passed());
     assert!(!slower.metrics.task_complete);
 }

@@ -468,3 +468,33 @@ fn half_a_shard_pair_in_the_environment_is_refused() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `--planner` held for the first value only of a `--vary` sweep (each value re-read the
+/// file): every value's runs now use the planner asked for, and the value the file
+/// already has gives the same run as the sweep without `--vary`.
+#[test]
+fn vary_keeps_the_planner_the_command_line_asked_for() {
+    let d = tmp("vary-planner");
+    let s = root().join("worlds/reach_static.toml");
+    let s = s.to_str().unwrap();
+    let common = [s, "--runs", "1", "--seed", "3", "--planner", "rrt_connect"];
+    let args = |extra: &[&'static str]| {
+        let mut a: Vec<&str> = common.to_vec();
+        a.extend_from_slice(extra);
+        a.extend_from_slice(&["--record", "none", "--json"]);
+        a
+    };
+    let (_, plain, err) = sweep(&d, &args(&[]));
+    let plain = lines(&plain);
+    assert_eq!(plain.len(), 1, "{err}");
+    let (_, varied, err) = sweep(&d, &args(&["--vary", "planning.cpu_factor=1,2"]));
+    let varied = lines(&varied);
+    assert_eq!(varied.len(), 2, "{err}");
+    for l in &varied {
+        assert_eq!(l["planner"], "rrt_connect", "{l}");
+    }
+    for k in ["status", "sim_time", "time_to_goal", "min_clearance"] {
+        assert_eq!(varied[0][k], plain[0][k], "{k}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -18,8 +18,10 @@ pub struct Work {
     pub ik: u64,
     /// Validity checks of a posed robot ([`crate::kin::check::Checker::check_poses`]).
     pub checks: u64,
-    /// Shape-to-shape distance or intersection queries (the checker's, the GA's obstacle
-    /// term).
+    /// Steps of shape-to-shape distance queries ([`crate::kin::distance::distance`]: the
+    /// checker's, the GA's obstacle term): one per query, and one more per GJK iteration
+    /// of a pair without a closed form (a box or a cylinder), which costs tens of times a
+    /// closed-form pair.
     pub distances: u64,
     /// Point-to-shape projections (a contact sphere's centre onto an obstacle: the
     /// compliance's loads and the sphere clearance of a path).
@@ -58,11 +60,13 @@ impl Work {
 ///
 /// Calibrated on this project's 2-core machine, 2026-12-22, in thread CPU time (so a
 /// loaded machine measures the same): a non-negative least-squares fit, each call weighted
-/// by 1/its time, of 399 planner calls of 20 µs or more (11 scenario × planner runs at seed
-/// 1, `examples/planning_clock.rs`) to their counted work; the fuzzy inference, too rare in
-/// those runs to be fitted, from its criterion benchmark (`cargo bench --bench work`). On
-/// the same runs at seed 2, which the fit did not see, modelled / measured per call: median
-/// 0.95, p10 0.61, p90 1.23 (`docs/results/2026-12-22-planning-clock.md`).
+/// by 1/its time, of the 262 planner calls of 20 µs or more of 11 scenario × planner runs
+/// at seed 1 (`examples/planning_clock.rs`) to their counted work, after the distance
+/// routine became `kin::distance` (a GJK iteration counts as a distance step). On the same
+/// runs at seed 2, which the fit did not see, modelled / measured per call: median 0.99,
+/// p10 0.82, p90 1.14 (`docs/results/2026-12-22-planning-clock.md`). The fit puts a check's
+/// and a GA evaluation's own cost at 0: what they cost is the kinematics and distances they
+/// count.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct WorkCosts {
     pub per_call: f64,
@@ -78,14 +82,14 @@ pub struct WorkCosts {
 impl WorkCosts {
     /// The calibrated table.
     pub const CALIBRATED: WorkCosts = WorkCosts {
-        per_call: 20.05e-6,
-        forward: 0.659e-6,
-        ik: 0.314e-6,
-        checks: 1.385e-6,
-        distances: 0.128e-6,
-        projections: 0.083e-6,
-        inferences: 4.45e-6,
-        evaluations: 1.765e-6,
+        per_call: 10.632e-6,
+        forward: 0.762e-6,
+        ik: 0.766e-6,
+        checks: 0.0,
+        distances: 0.583e-6,
+        projections: 0.050e-6,
+        inferences: 5.513e-6,
+        evaluations: 0.0,
     };
 
     /// s of computing `w` takes (nothing when nothing was counted).
