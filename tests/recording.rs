@@ -82,9 +82,11 @@ fn recording_has_the_channels_schemas_and_decodable_messages() {
         .collect();
     assert!(left.is_empty(), "{left:?}");
     let (msgs, schemas) = read(&out);
-    // A scripted run writes no planner telemetry (those channels are checked with the GA
-    // and two-grade runs below).
+    // A scripted run writes no GA or two-grade telemetry (those channels are checked with
+    // the GA and two-grade runs below); the planning clock charges its planner's one call
+    // that did work (the steps' IK at the start) on /planner/calls.
     let expected: BTreeMap<&str, &str> = BTreeMap::from([
+        ("/planner/calls", "planningcall.PlanningCall"),
         ("/tf", "foxglove.FrameTransforms"),
         ("/scene", "foxglove.SceneUpdate"),
         ("/robot_description", "robotdescription.RobotDescription"),
