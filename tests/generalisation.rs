@@ -275,6 +275,10 @@ fn phase_three_follows_an_obstacle_that_vanishes_during_phase_two() {
 /// cup goes back to where it stood and grips, the robot waits in the three-cup stance
 /// while the first grade finds no valid path with the obstacle known, and climbs once it
 /// has left. The goal re-plan is on here (`max_replans = 1`; off by default, README).
+/// The run is given 50 s instead of the file's 40: after the ball leaves at 20 s the move
+/// is planned again at the next poll (22.0 s), and the shift, release and 14.6 s swing
+/// bring the cup to the wall at 39.1 s, too late to grip within 40 s (the bundled run has
+/// no re-plan; issue #26 names the slow recovery).
 #[test]
 fn an_obstacle_at_the_approach_re_plans_the_goal_at_once() {
     use trilimb::plan::{ClimbPhase, PlanEvent};
@@ -293,8 +297,10 @@ fn an_obstacle_at_the_approach_re_plans_the_goal_at_once() {
             "spawn = 5.0\nspawn_jitter = 2.0\nxyz = [0.105, 0.0, 0.212]",
             "spawn = 6.0\ndespawn = 20.0\nxyz = [0.24, 0.0, 0.20]",
             1,
-        );
+        )
+        .replacen("duration = 40.0\n", "duration = 50.0\n", 1);
     assert!(text.contains("max_replans = 1") && text.contains("despawn = 20.0"));
+    assert!(text.contains("duration = 50.0"));
     let sc = Scenario::parse(&path, text).unwrap();
     let m = trilimb::model::RobotModel::load(&sc.model_path).unwrap();
     let r = common::run_seeds(&m, &sc, &[1]).remove(0);

@@ -180,7 +180,10 @@ fn the_moving_obstacle_run_says_each_event_once_and_its_figure_shows_the_bar_mov
         .iter()
         .map(|e| e["message"].as_str().unwrap())
         .collect();
-    assert!(events.len() <= 30, "{} events: {events:#?}", events.len());
+    // 136 before the events were said once; 25 when this test was written; 33 since the
+    // exact distances, with which the second grade switches on and hands back twice (four
+    // distinct phase lines). What keeps spam out is the next check: no line repeats.
+    assert!(events.len() <= 35, "{} events: {events:#?}", events.len());
     // Every line differs from the one before it (no repeats), and the re-checks were
     // counted, not dropped.
     let text = |e: &&str| {
@@ -309,4 +312,67 @@ fn sweep_figures_have_units_the_summarys_bins_and_say_no_failures() {
     // Tick labels for people: no "-0".
     assert_eq!(trilimb::report::plot::tick(-1e-17, 0.2), "0.0");
     assert_eq!(trilimb::report::plot::tick(-0.25, 0.05), "-0.25");
+}
+
+/// A `--vary` sweep of four values (7 runs each, passing 7, 5, 2, 0): the summary and the
+/// figure give one bin per value, with its own count, not three equal-width bins that
+/// lump two values together.
+#[test]
+fn a_varied_key_gets_one_bin_per_value_in_the_summary_and_the_figure() {
+    use trilimb::batch::sweep::{categories, RunLine};
+    let values = [1.0, 10.0, 30.0, 100.0];
+    let passing = [7, 5, 2, 0];
+    let mut lines: Vec<RunLine> = Vec::new();
+    for (v, k) in values.iter().zip(passing) {
+        for seed in 0..7u64 {
+            let passed = seed < k;
+            lines.push(
+                serde_json::from_value(serde_json::json!({
+                    "scenario": format!("s@planning.cpu_factor={v}"), "planner": "vsga",
+                    "seed": seed, "passed": passed,
+                    "status": if passed { "pass" } else { "fail" },
+                    "failed": if passed { vec![] } else { vec!["task_complete"] },
+                    "drawn": {"planning.cpu_factor": v, "spawn_delay": 0.1 * seed as f64},
+                    "varied": {"key": "planning.cpu_factor", "value": v},
+                    "measured": [], "sim_time": 1.0, "time_to_goal": null,
+                    "min_clearance": null, "log": null,
+                    "timing": {"wall": 1.0, "plan_median": null},
+                }))
+                .unwrap_or_else(|e| panic!("{e}")),
+            );
+        }
+    }
+    let t = categories(&lines);
+    let per: Vec<(u64, u64)> = t
+        .iter()
+        .filter(|(n, _)| n.starts_with("planning.cpu_factor"))
+        .map(|(_, c)| *c)
+        .collect();
+    assert_eq!(per, vec![(7, 7), (5, 7), (2, 7), (0, 7)]);
+    // A drawn key keeps the three equal-width bins.
+    let drawn = t
+        .iter()
+        .filter(|(n, _)| n.starts_with("spawn_delay"))
+        .count();
+    assert_eq!(drawn, 3);
+    let figs = trilimb::report::sweep::figures(&lines);
+    let success = figs.iter().find(|f| f.name == "sweep_success").unwrap();
+    let p = success
+        .panels
+        .iter()
+        .find(|p| p.x_label.starts_with("planning.cpu_factor"))
+        .unwrap();
+    let points: Vec<(f64, f64)> = p.series[0].points.clone();
+    let expect: Vec<(f64, f64)> = values
+        .iter()
+        .zip(passing)
+        .map(|(v, k)| (*v, 100.0 * k as f64 / 7.0))
+        .collect();
+    assert_eq!(points.len(), 4);
+    for (a, b) in points.iter().zip(&expect) {
+        assert!(
+            (a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9,
+            "{points:?}"
+        );
+    }
 }

@@ -52,7 +52,8 @@ pub fn seed_list(seeds: &[u64]) -> String {
 pub const CATEGORY_BINS: usize = 3;
 
 /// (passed, runs) per category of the drawn values: each text (`obstacle_shape=box`) and
-/// truth value (`moving=true`) as it is, each number in [`CATEGORY_BINS`] equal-width bins
+/// truth value (`moving=true`) as it is, a `--vary` key per value (`planning.cpu_factor =
+/// 10`), each other number in [`CATEGORY_BINS`] equal-width bins
 /// of its observed range (`perception_latency in [0.100, 0.233)`), arrays by index; texts
 /// first (sorted), then each number's bins from low to high.
 pub fn categories(lines: &[RunLine]) -> Vec<(String, (u64, u64))> {
@@ -96,6 +97,21 @@ pub fn categories(lines: &[RunLine]) -> Vec<(String, (u64, u64))> {
     }
     let mut out: Vec<(String, (u64, u64))> = text.into_iter().collect();
     for (key, v) in numbers {
+        // A `--vary` key: one entry per value it was given, in order.
+        if lines
+            .iter()
+            .any(|l| l.varied.as_ref().is_some_and(|x| x.key == key))
+        {
+            let mut values: Vec<f64> = v.iter().map(|r| r.0).collect();
+            values.sort_by(f64::total_cmp);
+            values.dedup();
+            for x in values {
+                let n = v.iter().filter(|r| r.0 == x).count() as u64;
+                let k = v.iter().filter(|r| r.0 == x && r.1).count() as u64;
+                out.push((format!("{key} = {x}"), (k, n)));
+            }
+            continue;
+        }
         let lo = v.iter().map(|r| r.0).fold(f64::INFINITY, f64::min);
         let hi = v.iter().map(|r| r.0).fold(f64::NEG_INFINITY, f64::max);
         if hi <= lo {

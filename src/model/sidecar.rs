@@ -67,7 +67,8 @@ pub struct CupParams {
     pub attach_max_tilt_deg: f64,
     /// m/s
     pub attach_max_speed: f64,
-    /// rad/s
+    /// rad/s: the cup's tilting rate (its angular speed across its axis; a roll about the
+    /// axis leaves the lip flat and is not limited).
     pub attach_max_spin: f64,
     /// s
     pub vacuum_delay: f64,

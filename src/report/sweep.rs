@@ -26,6 +26,7 @@ pub fn axis_label(key: &str) -> String {
         "obstacle_scale" | "cup_limit_scale" | "drive_torque_scale" => "× nominal",
         "friction" | "floor_friction" => "coefficient",
         "mass" => "kg",
+        "cpu_factor" => "× the calibration machine's planning time",
         _ => "as in the scenario file",
     };
     let axis = match key.rsplit_once('[') {
@@ -61,13 +62,14 @@ fn variables(l: &RunLine) -> Vec<(String, f64)> {
     out
 }
 
-fn success_panel(name: &str, runs: &[(f64, bool)]) -> Panel {
+/// `varied`: the key a `--vary` sweep set, which gets one bin per value it was given.
+fn success_panel(name: &str, runs: &[(f64, bool)], varied: bool) -> Panel {
     let mut values: Vec<f64> = runs.iter().map(|r| r.0).collect();
     values.sort_by(f64::total_cmp);
     values.dedup();
     // (centre, passed, total) per bin.
     let mut bins: Vec<(f64, u64, u64)> = Vec::new();
-    if values.len() <= BINS {
+    if values.len() <= BINS || varied {
         for v in &values {
             let n = runs.iter().filter(|r| r.0 == *v).count() as u64;
             let k = runs.iter().filter(|r| r.0 == *v && r.1).count() as u64;
@@ -156,7 +158,10 @@ pub fn figures(lines: &[RunLine]) -> Vec<Figure> {
     let mut out = Vec::new();
     let mut panels: Vec<Panel> = Vec::new();
     for (name, runs) in per.iter().filter(|(_, v)| v.len() == lines.len()) {
-        panels.push(success_panel(name, runs));
+        let varied = lines
+            .iter()
+            .any(|l| l.varied.as_ref().is_some_and(|v| &v.key == name));
+        panels.push(success_panel(name, runs, varied));
         let cl: Vec<(f64, f64)> = lines
             .iter()
             .zip(runs)

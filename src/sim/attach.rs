@@ -148,7 +148,12 @@ impl Sim {
         }
         let rb = &self.world.bodies[self.bodies[model.limbs[limb].cup_link]];
         let v = vec_to_na(rb.linvel()).norm();
-        let w = vec_to_na(rb.angvel()).norm();
+        // The tilting rate: the angular velocity across the cup's axis. A roll about its own
+        // axis leaves the lip flat on the surface, so it does not keep the seal from forming
+        // (a free cup pressed on the wall was seen rolling at 0.9 rad/s for seconds, its
+        // tilting rate 0.33 rad/s, and never gripped).
+        let av = vec_to_na(rb.angvel());
+        let w = (av - axis * av.dot(&axis)).norm();
         if v > p.attach_max_speed || w > p.attach_max_spin {
             return Err(AttachBlocker::Moving {
                 speed: v,
