@@ -39,6 +39,7 @@ pub mod first_grade;
 pub mod motion;
 mod objective;
 pub mod params;
+mod stance;
 mod swing;
 mod threats;
 use threats::{positions, Threats};
